@@ -1,0 +1,30 @@
+"""DMOC + modal MPC workbench for a reaction-diffusion bar with a moving actuator arm.
+
+The modules follow the paper:
+
+* :mod:`workbench.dmoc` — the actuator arm and its DMOC quadratic program (§II-A).
+* :mod:`workbench.galerkin` — the PDE, its modal basis and exact discretization (§II-B, C).
+* :mod:`workbench.plant` — an independent high-fidelity plant used as the truth.
+* :mod:`workbench.mmpc` — modal MPC with slack-softened point-state constraints (§II-D).
+* :mod:`workbench.scenario`, :mod:`workbench.policy` — the paper's study and the actuator
+  activation policy (§III, eq. 30).
+"""
+
+from .dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
+from .errors import InfeasibleError, SolveError
+from .galerkin import ModalModel, ReactionDiffusion, dynamics_constraints, modal_model
+
+__all__ = [
+    "Arm",
+    "DMOCProblem",
+    "InfeasibleError",
+    "ModalModel",
+    "ReactionDiffusion",
+    "SolveError",
+    "TransferSolution",
+    "build_dmoc",
+    "dynamics_constraints",
+    "modal_model",
+]
+
+__version__ = "0.1.0"
