@@ -53,6 +53,10 @@ def main(argv: list[str]) -> None:
     if task == "reproduce":
         _run(env_py, "-m", "workbench", "reproduce", *(rest or ["--out", "figures"]))
     else:
+        # Two pytest workers on two cores: keep BLAS single-threaded in each, or
+        # oversubscription makes dense expm/solves many times slower on a busy machine.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
         _run(env_py, "-m", "ruff", "check", ".")
         _run(env_py, "-m", "ruff", "format", "--check", ".")
         _run(env_py, "-m", "pytest", "-n", "2", *rest)

@@ -13,6 +13,7 @@ The modules follow the paper:
 from .dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
 from .errors import InfeasibleError, SolveError
 from .galerkin import ModalModel, ReactionDiffusion, dynamics_constraints, modal_model
+from .scenario import Scenario, load_scenario, paper_scenario
 
 __all__ = [
     "Arm",
@@ -20,11 +21,14 @@ __all__ = [
     "InfeasibleError",
     "ModalModel",
     "ReactionDiffusion",
+    "Scenario",
     "SolveError",
     "TransferSolution",
     "build_dmoc",
     "dynamics_constraints",
+    "load_scenario",
     "modal_model",
+    "paper_scenario",
 ]
 
 __version__ = "0.1.0"

@@ -1,0 +1,312 @@
+r"""Every number of the paper's simulation study (§III) in one frozen dataclass.
+
+:func:`paper_scenario` returns the study as printed, with the readings of DESIGN.md
+where the paper is silent or garbled:
+
+* the five prespecified positions 0.1, 0.3, 0.5, 0.7, 0.9 (the printed
+  "p_j = [0 1 0.3 0.5 0.7 0.9]"), the arm starting at p_1 = 0.1;
+* one sample time h = 0.016 for DMOC and for the MPC, so that the MPC is solved "at
+  each time instance of the actuator arm movement"; a transfer takes N_d h = 0.4 and
+  the horizon N = 50 spans 0.8;
+* the arm of Fig. 2 with L = 10 (M = 10 L², K = 2 L, C = 10⁻³ L), since §III gives none;
+* a transfer-cost weight w in (30), because J_mmpc and J_dmoc have different units.
+
+Variants come from :func:`dataclasses.replace`, and a scenario round-trips through a
+TOML file (:meth:`Scenario.to_toml`, :func:`load_scenario`), so that an assignment can
+ship its own.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from . import _validate as check
+from .galerkin import BOUNDARIES, ReactionDiffusion
+
+INITIAL_PROFILES = ("sine", "cosine", "gaussian")
+PLANTS = ("finite_element", "modal")
+
+#: Default weight of the transfer cost in (30); see :attr:`Scenario.transfer_weight`.
+DEFAULT_TRANSFER_WEIGHT = 1e-5
+
+
+@dataclass(frozen=True)
+class Scenario:
+    r"""The paper's simulation study, every number in one place.
+
+    Units: lengths in the bar's length unit (the bar is :math:`[0, l]`), times in the
+    PDE's time unit, the arm in consistent mechanical units (mass, force·time/length,
+    force/length).
+
+    Attributes
+    ----------
+    kappa, eta, length, boundary
+        The PDE (11): diffusivity :math:`\kappa`, reaction rate :math:`\eta`, length
+        :math:`l`, boundary conditions (13).
+    n_modes : int
+        Modes in the controller's model ("15 eigenfunctions").
+    dt : float
+        Sample time h of the MPC and of DMOC.
+    horizon : int
+        MPC horizon N.
+    Q, R : float
+        MPC weights on :math:`\|x\|_{L^2}^2` and on :math:`u^2`.
+    u_bounds, x_bounds : (float, float)
+        Hard input bounds (29c) and the point-state bounds (29d)–(29e).
+    constraint_point : float
+        :math:`\zeta_c` of the point-state constraint :math:`r_w = \delta(\zeta - \zeta_c)`.
+    slack_weight : float
+        Penalty weight of the point-constraint slacks (26).
+    du_weight : float
+        Weight P on :math:`\Delta u` in (25).
+    du_max : float
+        Limit on :math:`|\Delta u|` in (26); ``inf`` for none.
+    cost_modes : {"all", "slow"}
+        Full modal cost, or the paper's (28) cost on the slow modes only.
+    positions : tuple of float
+        The prespecified actuator positions :math:`p_1, \dots, p_{m_a}`.
+    start_position : float
+        Where the arm starts; one of ``positions``.
+    initial_profile : {"sine", "cosine", "gaussian"}
+        Shape of :math:`x(\zeta, 0)`: ``sine`` is
+        :math:`a \sin(k\pi\zeta/l)`, ``cosine`` is :math:`a\cos(k\pi\zeta/l)`, ``gaussian`` is
+        :math:`a\exp(-(\zeta - c)^2 / (2 s^2))` with :math:`s = l / (4k)`.
+    initial_amplitude, initial_wavenumber, initial_center : float
+        The a, k and c of the initial profile. The paper's :math:`\sin(\pi\zeta)` is the default.
+    arm_mass, arm_damping, arm_stiffness : float
+        The arm (2): M, C, K. Default: Fig. 2's scaled arm with L = 10.
+    dmoc_steps : int
+        Steps N_d of a DMOC transfer.
+    alpha : float
+        DMOC quadrature parameter :math:`\alpha \in [0, 1]`.
+    transfer_weight : float
+        Weight w of :math:`J_{dmoc}` in the decision (30),
+        :math:`p^* = \arg\min_i J_{mmpc}(p_i) + w\,J_{dmoc}(p_j \to p_i)`.
+    decision_interval : int
+        Samples between decisions while the arm is at rest (1: decide at every sample).
+    plant : {"finite_element", "modal"}
+        The high-fidelity plant: P1 finite elements, or a many-mode modal model.
+    plant_resolution : int
+        Nodes of the finite-element plant, or modes of the modal plant.
+    """
+
+    kappa: float = 0.15
+    eta: float = 1.6631
+    length: float = 1.0
+    boundary: str = "neumann"
+    n_modes: int = 15
+    dt: float = 0.016
+    horizon: int = 50
+    Q: float = 100.0
+    R: float = 0.01
+    u_bounds: tuple[float, float] = (-9.0, 9.0)
+    x_bounds: tuple[float, float] = (-1.0, 2.0)
+    constraint_point: float = 0.41
+    slack_weight: float = 1e4
+    du_weight: float = 0.0
+    du_max: float = math.inf
+    cost_modes: str = "all"
+    positions: tuple[float, ...] = (0.1, 0.3, 0.5, 0.7, 0.9)
+    start_position: float = 0.1
+    initial_profile: str = "sine"
+    initial_amplitude: float = 1.0
+    initial_wavenumber: float = 1.0
+    initial_center: float = 0.5
+    arm_mass: float = 1000.0
+    arm_damping: float = 0.01
+    arm_stiffness: float = 20.0
+    dmoc_steps: int = 25
+    alpha: float = 0.5
+    transfer_weight: float = DEFAULT_TRANSFER_WEIGHT
+    decision_interval: int = 1
+    plant: str = "finite_element"
+    plant_resolution: int = 401
+
+    def __post_init__(self) -> None:
+        # Normalize sequences to tuples of floats so that the dataclass stays hashable.
+        for name in ("u_bounds", "x_bounds", "positions"):
+            value = getattr(self, name)
+            try:
+                object.__setattr__(self, name, tuple(float(v) for v in value))
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a sequence of numbers, got {value!r}") from None
+        ReactionDiffusion(self.kappa, self.eta, self.length, self.boundary)  # validates them
+        check.integer_at_least("n_modes", self.n_modes, 1)
+        check.positive("dt", self.dt)
+        check.integer_at_least("horizon", self.horizon, 1)
+        check.nonnegative("Q", self.Q)
+        check.positive("R", self.R)
+        check.bounds("u_bounds", self.u_bounds, allow_none=False)
+        check.bounds("x_bounds", self.x_bounds, allow_none=False)
+        check.in_interval("constraint_point", self.constraint_point, 0.0, self.length)
+        check.nonnegative("slack_weight", self.slack_weight)
+        check.nonnegative("du_weight", self.du_weight)
+        if not (self.du_max > 0):
+            raise ValueError(f"du_max must be > 0 (inf for no limit), got {self.du_max!r}")
+        if self.cost_modes not in ("all", "slow"):
+            raise ValueError(f"cost_modes must be 'all' or 'slow', got {self.cost_modes!r}")
+        self._check_positions()
+        if self.initial_profile not in INITIAL_PROFILES:
+            raise ValueError(
+                f"initial_profile must be one of {INITIAL_PROFILES}, got {self.initial_profile!r}"
+            )
+        check.finite("initial_amplitude", self.initial_amplitude)
+        check.positive("initial_wavenumber", self.initial_wavenumber)
+        check.in_interval("initial_center", self.initial_center, 0.0, self.length)
+        check.positive("arm_mass", self.arm_mass)
+        check.nonnegative("arm_damping", self.arm_damping)
+        check.nonnegative("arm_stiffness", self.arm_stiffness)
+        check.integer_at_least("dmoc_steps", self.dmoc_steps, 2)
+        check.in_interval("alpha", self.alpha, 0.0, 1.0)
+        check.nonnegative("transfer_weight", self.transfer_weight)
+        check.integer_at_least("decision_interval", self.decision_interval, 1)
+        if self.plant not in PLANTS:
+            raise ValueError(f"plant must be one of {PLANTS}, got {self.plant!r}")
+        check.integer_at_least("plant_resolution", self.plant_resolution, 2 * self.n_modes + 1)
+
+    def _check_positions(self) -> None:
+        p = self.positions
+        if len(p) < 1:
+            raise ValueError("positions must hold at least one actuator position")
+        for v in p:
+            check.in_interval("positions", v, 0.0, self.length)
+        if len(set(p)) != len(p):
+            raise ValueError(f"positions must be distinct, got duplicates in {p}")
+        if self.start_position not in p:
+            raise ValueError(
+                f"start_position must be one of positions {p}, got {self.start_position!r}"
+            )
+
+    # -- derived objects ------------------------------------------------------------
+    @property
+    def pde(self) -> ReactionDiffusion:
+        """The PDE (11) of this scenario."""
+        return ReactionDiffusion(self.kappa, self.eta, self.length, self.boundary)
+
+    @property
+    def transfer_time(self) -> float:
+        """Duration N_d h of one arm transfer."""
+        return self.dmoc_steps * self.dt
+
+    def initial_condition(self, z):
+        """The initial profile :math:`x(\\zeta, 0)` evaluated at ``z``."""
+        z = np.asarray(z, dtype=float)
+        a, k, l = self.initial_amplitude, self.initial_wavenumber, self.length
+        if self.initial_profile == "sine":
+            return a * np.sin(k * np.pi * z / l)
+        if self.initial_profile == "cosine":
+            return a * np.cos(k * np.pi * z / l)
+        s = l / (4.0 * k)
+        return a * np.exp(-((z - self.initial_center) ** 2) / (2.0 * s**2))
+
+    # -- TOML ---------------------------------------------------------------------------
+    def to_toml(self) -> str:
+        """The scenario as TOML text, one ``key = value`` line per field."""
+        lines = ["# DMOC + modal MPC workbench scenario"]
+        for f in fields(self):
+            lines.append(f"{f.name} = {_toml_value(getattr(self, f.name))}")
+        return "\n".join(lines) + "\n"
+
+    def save(self, path: str | Path) -> Path:
+        """Write the scenario to a TOML file and return its path."""
+        path = Path(path)
+        path.write_text(self.to_toml(), encoding="utf-8")
+        return path
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def paper_scenario() -> Scenario:
+    """The simulation study of §III, with the readings of DESIGN.md."""
+    return Scenario()
+
+
+def scenario_from_dict(data: dict) -> Scenario:
+    """Build a scenario from a mapping of field names to values, checking every key."""
+    known = {f.name: f for f in fields(Scenario)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ValueError(f"unknown scenario field(s) {unknown}; known fields: {sorted(known)}")
+    values = {}
+    for name, raw in data.items():
+        default = getattr(Scenario, name, None)
+        values[name] = _coerce(name, raw, default)
+    return dataclasses.replace(paper_scenario(), **values)
+
+
+def _coerce(name: str, raw, default):
+    """Check a raw TOML value against the type of the field's default."""
+    if isinstance(default, bool) or isinstance(default, str):
+        ok = isinstance(raw, type(default))
+    elif isinstance(default, int):
+        ok = isinstance(raw, int) and not isinstance(raw, bool)
+    elif isinstance(default, float):
+        ok = isinstance(raw, int | float) and not isinstance(raw, bool)
+        raw = float(raw) if ok else raw
+    elif isinstance(default, tuple):
+        ok = isinstance(raw, list | tuple) and all(
+            isinstance(x, int | float) and not isinstance(x, bool) for x in raw
+        )
+        raw = tuple(float(x) for x in raw) if ok else raw
+    else:
+        ok = True
+    if not ok:
+        raise ValueError(
+            f"scenario field {name!r} must be like {default!r} "
+            f"({type(default).__name__}), got {raw!r}"
+        )
+    return raw
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario from a TOML file. Missing fields take the paper's values.
+
+    Raises
+    ------
+    ValueError
+        If the file is not valid TOML, has an unknown field, or a field has a wrong type
+        or value; the message names the field.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path}: not a valid TOML file: {err}") from None
+    try:
+        return scenario_from_dict(data)
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+# Keep the boundary names importable from here too, for the CLI's help text.
+__all__ = [
+    "BOUNDARIES",
+    "DEFAULT_TRANSFER_WEIGHT",
+    "INITIAL_PROFILES",
+    "PLANTS",
+    "Scenario",
+    "load_scenario",
+    "paper_scenario",
+    "scenario_from_dict",
+]
