@@ -6,7 +6,8 @@ The PDE (11), (13) on :math:`0 \le \zeta \le l`,
 
     \frac{\partial x}{\partial t} = \kappa \frac{\partial^2 x}{\partial \zeta^2}
         + \eta x + \delta(\zeta - q(t))\, u(t),
-    \qquad \frac{\partial x}{\partial \zeta}\Big|_{0} = 0 = \frac{\partial x}{\partial \zeta}\Big|_{l},
+    \qquad \frac{\partial x}{\partial \zeta}\Big|_{0} = 0
+        = \frac{\partial x}{\partial \zeta}\Big|_{l},
 
 has the self-adjoint operator :math:`\mathcal{A}\phi = \kappa \phi'' + \eta\phi` (17). Its
 eigenfunctions are orthonormal in :math:`L^2(0, l)`:
@@ -36,7 +37,16 @@ The first ``n_unstable`` modes (:math:`\lambda_n \ge 0`) form the slow subsystem
 Remark 1 of the paper, in modal terms: the actuator at :math:`q` reaches mode :math:`n`
 only if :math:`B_n(q) = \phi_n(q) \ne 0`. For Neumann conditions
 :math:`\phi_1(l/2) = 0`, so an actuator in the middle of the bar cannot steer the first
-cosine mode, which is unstable for the paper's :math:`\kappa, \eta`.
+cosine mode, which is unstable for the paper's :math:`\kappa, \eta`. More generally
+:math:`\phi_n` vanishes at :math:`q = (2j + 1)\,l / (2n)` (Neumann) or :math:`q = j\,l/n`
+(Dirichlet): at those positions the pair :math:`(\mathcal{A}, \mathcal{B}_q)` loses the
+approximate controllability that Remark 1 assumes, and the unreachable modes evolve in
+open loop. The paper's prespecified positions 0.1, 0.3, 0.7, 0.9 reach both unstable
+modes; 0.5 reaches only :math:`\phi_0`.
+
+Units: :math:`\zeta, q, l` in length units, :math:`t, h` in time units, :math:`\kappa` in
+length²/time, :math:`\eta, \lambda_n` in 1/time. With the point actuator, :math:`u` is a
+source strength (state × length / time), since :math:`\delta` carries 1/length.
 """
 
 from __future__ import annotations
@@ -53,6 +63,12 @@ BOUNDARIES = ("neumann", "dirichlet")
 ACTUATOR_SHAPES = ("point", "box", "bump")
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """Mark a cached array read-only, so that no caller can change a model in place."""
+    a.flags.writeable = False
+    return a
+
+
 @dataclass(frozen=True)
 class ReactionDiffusion:
     r"""The linear parabolic PDE (11) with its boundary conditions.
@@ -67,7 +83,8 @@ class ReactionDiffusion:
     length : float
         Length :math:`l` > 0 of the bar, in length units. Default 1.
     boundary : {"neumann", "dirichlet"}
-        Boundary conditions. ``"neumann"`` is the paper's (13), zero flux at both ends.
+        Boundary conditions. ``"neumann"`` is the paper's (13), zero flux at both ends;
+        ``"dirichlet"`` holds :math:`x = 0` at both ends.
     """
 
     kappa: float
@@ -79,22 +96,36 @@ class ReactionDiffusion:
         check.positive("kappa", self.kappa)
         check.finite("eta", self.eta)
         check.positive("length", self.length)
-        if self.boundary not in BOUNDARIES:
+        if not isinstance(self.boundary, str) or self.boundary not in BOUNDARIES:
             raise ValueError(f"boundary must be one of {BOUNDARIES}, got {self.boundary!r}")
 
     def wavenumbers(self, n_modes: int) -> np.ndarray:
         """Mode indices n of the first ``n_modes`` eigenfunctions (0, 1, … or 1, 2, …)."""
+        check.integer_at_least("n_modes", n_modes, 1)
         first = 0 if self.boundary == "neumann" else 1
         return np.arange(first, first + n_modes)
 
     def eigenvalues(self, n_modes: int) -> np.ndarray:
-        r"""The first ``n_modes`` eigenvalues :math:`\lambda_n = \eta - \kappa (n\pi/l)^2`."""
+        r"""The first ``n_modes`` eigenvalues, in decreasing order.
+
+        .. math::
+
+            \lambda_n = \eta - \kappa \left(\frac{n\pi}{l}\right)^2 .
+        """
         n = self.wavenumbers(n_modes)
         return self.eta - self.kappa * (n * np.pi / self.length) ** 2
 
     def eigenfunctions(self, n_modes: int, z) -> np.ndarray:
-        """Values of the first ``n_modes`` orthonormal eigenfunctions, shape (len(z), n)."""
-        z = np.atleast_1d(np.asarray(z, dtype=float))
+        r"""Values of the first ``n_modes`` orthonormal eigenfunctions, shape (len(z), n).
+
+        .. math::
+
+            \phi_n(z) = \sqrt{2/l}\,\cos(n\pi z/l) \;(\phi_0 = 1/\sqrt{l})
+            \quad\text{or}\quad \phi_n(z) = \sqrt{2/l}\,\sin(n\pi z/l).
+
+        ``z`` must lie in :math:`[0, l]`.
+        """
+        z = np.atleast_1d(self.check_position("z", z))
         n = self.wavenumbers(n_modes)
         arg = np.outer(z, n * np.pi / self.length)
         scale = np.sqrt(2.0 / self.length)
@@ -105,8 +136,13 @@ class ReactionDiffusion:
         return phi
 
     def check_position(self, name: str, q) -> np.ndarray:
-        """Return positions as an array, or raise if any lies outside [0, l]."""
-        arr = np.asarray(q, dtype=float)
+        """Return positions as a float array, or raise if any lies outside [0, l]."""
+        try:
+            arr = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{name} must be real numbers in [0, {self.length:g}], got {q!r}"
+            ) from None
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be finite, got {q!r}")
         if np.any(arr < 0.0) or np.any(arr > self.length):
@@ -125,11 +161,25 @@ def _gauss_rule(length: float, panels: int = 128, order: int = 8):
     return nodes, weights
 
 
+def _integral_of_cos(c, phase, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    r"""Exact :math:`\int_{lo}^{hi} \cos(c z + p)\,dz`, stable for every ``c`` including 0.
+
+    .. math::
+
+        \int_{a}^{b} \cos(c z + p)\,dz = (b - a)\cos\!\Big(c\,\frac{a + b}{2} + p\Big)
+            \operatorname{sinc}\!\Big(c\,\frac{b - a}{2}\Big),
+        \qquad \operatorname{sinc}(s) = \frac{\sin s}{s}.
+    """
+    width = hi - lo
+    return width * np.cos(c * 0.5 * (lo + hi) + phase) * np.sinc(c * 0.5 * width / np.pi)
+
+
 def zoh_factor(eigenvalues: np.ndarray, dt: float) -> np.ndarray:
     r"""Exact ZOH input factor :math:`\int_0^h e^{\lambda s}\,ds = (e^{\lambda h} - 1)/\lambda`.
 
     Uses ``expm1`` so that it is accurate for small :math:`|\lambda h|`, and equals
-    :math:`h` exactly at :math:`\lambda = 0`.
+    :math:`h` exactly at :math:`\lambda = 0` (and whenever :math:`\lambda h` underflows
+    to 0).
     """
     lam = np.asarray(eigenvalues, dtype=float)
     z = lam * dt
@@ -143,7 +193,8 @@ def zoh_factor(eigenvalues: np.ndarray, dt: float) -> np.ndarray:
 class ModalModel:
     r"""The ``n_modes``-mode Galerkin model of a :class:`ReactionDiffusion` PDE, sampled at ``dt``.
 
-    Build it with :func:`modal_model`. All arrays are indexed by mode, slow modes first.
+    Build it with :func:`modal_model`. All arrays are indexed by mode, slow modes first,
+    and are read-only.
 
     Attributes
     ----------
@@ -167,13 +218,17 @@ class ModalModel:
     actuator_width: float = 0.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.pde, ReactionDiffusion):
+            raise ValueError(f"pde must be a ReactionDiffusion, got {type(self.pde).__name__}")
         check.integer_at_least("n_modes", self.n_modes, 1)
         check.positive("dt", self.dt)
-        if self.actuator not in ACTUATOR_SHAPES:
+        if not isinstance(self.actuator, str) or self.actuator not in ACTUATOR_SHAPES:
             raise ValueError(f"actuator must be one of {ACTUATOR_SHAPES}, got {self.actuator!r}")
         if self.actuator == "point":
             if self.actuator_width != 0.0:
-                raise ValueError("actuator_width must be 0 for a point actuator")
+                raise ValueError(
+                    f"actuator_width must be 0 for a point actuator, got {self.actuator_width!r}"
+                )
         else:
             check.in_interval("actuator_width", self.actuator_width, 0.0, self.pde.length)
             if self.actuator_width <= 0.0:
@@ -186,11 +241,15 @@ class ModalModel:
     @cached_property
     def eigenvalues(self) -> np.ndarray:
         r"""Continuous-time eigenvalues :math:`\lambda_n`, shape (n,), in decreasing order."""
-        return self.pde.eigenvalues(self.n_modes)
+        return _frozen(self.pde.eigenvalues(self.n_modes))
 
     @cached_property
     def n_unstable(self) -> int:
-        r"""Number of slow modes, those with :math:`\lambda_n \ge 0` (the :math:`x_s` of (23))."""
+        r"""Number of slow modes, those with :math:`\lambda_n \ge 0` (the :math:`x_s` of (23)).
+
+        A mode with :math:`\lambda_n = 0` exactly is counted as slow: it does not decay, so
+        it needs the terminal equality of (29f) rather than a finite Lyapunov tail cost.
+        """
         return int(np.count_nonzero(self.eigenvalues >= 0.0))
 
     @property
@@ -204,7 +263,7 @@ class ModalModel:
         return slice(self.n_unstable, self.n_modes)
 
     def basis(self, z) -> np.ndarray:
-        r"""Eigenfunction values :math:`\phi_n(z)`, shape (len(z), n)."""
+        r"""Eigenfunction values :math:`\phi_n(z)`, shape (len(z), n); ``z`` in [0, l]."""
         return self.pde.eigenfunctions(self.n_modes, z)
 
     def point_functional(self, zeta) -> np.ndarray:
@@ -214,18 +273,29 @@ class ModalModel:
         Also serves a point sensor :math:`c_d = \delta(\zeta - \zeta_d)` of (12).
         Shape (n,) for a scalar ``zeta``, (len(zeta), n) otherwise.
         """
-        z = self.pde.check_position("constraint_point", zeta)
+        z = self.pde.check_position("zeta", zeta)
         S = self.basis(z)
         return S[0] if z.ndim == 0 else S
 
     def input_vector(self, q) -> np.ndarray:
         r"""Modal input vector :math:`B_n(q) = (\phi_n, b_q)` for the actuator at ``q``.
 
-        For the paper's point actuator :math:`b_q = \delta(\zeta - q)` this is
-        :math:`\phi_n(q)`. A ``"box"`` footprint is :math:`1/w` on
-        :math:`[q - w/2, q + w/2]` (clipped to the domain and renormalized to unit
-        integral); a ``"bump"`` is the smooth :math:`\cos^2` bump of the same support,
-        also of unit integral. Shape (n,) for a scalar ``q``, (len(q), n) otherwise.
+        .. math::
+
+            B_n(q) = \int_0^l \phi_n(\zeta)\, b_q(\zeta)\, d\zeta
+                = \phi_n(q) \quad\text{for } b_q = \delta(\zeta - q).
+
+        A ``"box"`` footprint is :math:`1/w` on :math:`[q - w/2, q + w/2]`; a ``"bump"`` is
+        :math:`\frac{2}{w}\cos^2(\pi(\zeta - q)/w)` on the same support. Both have unit
+        integral; where the support sticks out of :math:`[0, l]` it is clipped and the
+        footprint renormalized to unit integral, so the injected amount is always
+        :math:`u`. Both integrals are evaluated in closed form (no quadrature), and both
+        tend to :math:`\phi_n(q)` as :math:`w \to 0`.
+
+        Remark 1: the actuator cannot reach mode :math:`n` where :math:`B_n(q) = 0`; for
+        the point actuator under Neumann conditions :math:`B_1(l/2) = \phi_1(l/2) = 0`.
+
+        Shape (n,) for a scalar ``q``, (len(q), n) otherwise.
         """
         q = self.pde.check_position("position", q)
         scalar = q.ndim == 0
@@ -233,33 +303,55 @@ class ModalModel:
         if self.actuator == "point":
             B = self.basis(q)
         else:
-            B = np.stack([self._footprint_vector(qi) for qi in q])
+            B = self._footprint_vectors(q)
         return B[0] if scalar else B
 
-    def _footprint_vector(self, q: float) -> np.ndarray:
-        """(φ_n, b_q) for a finite-width footprint, by Gauss–Legendre on its support."""
+    def _footprint_vectors(self, q: np.ndarray) -> np.ndarray:
+        r"""Exact :math:`(\phi_n, b_q)` for the box or bump footprints, shape (len(q), n).
+
+        With :math:`\phi_n(z) = s_n \cos(k_n z + p)` (:math:`p = -\pi/2` turns the cosine
+        into the Dirichlet sine) and the clipped support :math:`[a, b]`:
+
+        .. math::
+
+            \text{box:}\quad B_n = \frac{s_n}{b - a}\int_a^b \cos(k_n z + p)\,dz,
+
+            \text{bump:}\quad B_n = \frac{s_n}{N}\int_a^b \tfrac12\big(1 + \cos(2c(z - q))\big)
+                \cos(k_n z + p)\,dz, \quad c = \pi/w,
+
+        where :math:`N = \int_a^b \cos^2(c(z - q))\,dz` and the product is split into
+        single cosines of wavenumbers :math:`k_n \pm 2c`.
+        """
         w, l = self.actuator_width, self.pde.length
-        lo, hi = max(0.0, q - w / 2), min(l, q + w / 2)
-        xi, wi = np.polynomial.legendre.leggauss(64)
-        z = 0.5 * (lo + hi) + 0.5 * (hi - lo) * xi
-        wz = 0.5 * (hi - lo) * wi
+        lo = np.maximum(0.0, q - w / 2)[:, None]
+        hi = np.minimum(l, q + w / 2)[:, None]
+        n = self.pde.wavenumbers(self.n_modes)
+        k = (n * np.pi / l)[None, :]
+        scale = np.where(n == 0, 1.0 / np.sqrt(l), np.sqrt(2.0 / l))[None, :]
+        p = -0.5 * np.pi if self.pde.boundary == "dirichlet" else 0.0
         if self.actuator == "box":
-            shape = np.ones_like(z)
-        else:
-            shape = np.cos(np.pi * (z - q) / w) ** 2
-        shape = shape / np.sum(wz * shape)
-        return (wz * shape) @ self.basis(z)
+            return scale * _integral_of_cos(k, p, lo, hi) / (hi - lo)
+        c = np.pi / w
+        qc = q[:, None]
+        # cos^2(c(z - q)) = 1/2 + 1/2 cos(2cz - 2cq); cos(A)cos(B) = [cos(A+B) + cos(A-B)]/2
+        norm = 0.5 * (hi - lo) + 0.5 * _integral_of_cos(2 * c, -2 * c * qc, lo, hi)
+        plain = 0.5 * _integral_of_cos(k, p, lo, hi)
+        mixed = 0.25 * (
+            _integral_of_cos(k + 2 * c, p - 2 * c * qc, lo, hi)
+            + _integral_of_cos(k - 2 * c, p + 2 * c * qc, lo, hi)
+        )
+        return scale * (plain + mixed) / norm
 
     # -- discrete-time model ----------------------------------------------------------
     @cached_property
     def A(self) -> np.ndarray:
-        r"""Diagonal of the exact discrete dynamics :math:`\tilde{A} = e^{\lambda_n h}`, shape (n,)."""
-        return np.exp(self.eigenvalues * self.dt)
+        r"""Diagonal of the exact discrete dynamics :math:`\tilde{A} = e^{\lambda_n h}`, (n,)."""
+        return _frozen(np.exp(self.eigenvalues * self.dt))
 
     @cached_property
     def input_gain(self) -> np.ndarray:
-        r"""ZOH input factor :math:`(e^{\lambda_n h} - 1)/\lambda_n`, shape (n,)."""
-        return zoh_factor(self.eigenvalues, self.dt)
+        r"""ZOH input factor :math:`(e^{\lambda_n h} - 1)/\lambda_n` (h at 0), shape (n,)."""
+        return _frozen(zoh_factor(self.eigenvalues, self.dt))
 
     def B(self, q) -> np.ndarray:
         r"""Discrete input vectors :math:`\tilde{B}(q) = \frac{e^{\lambda h}-1}{\lambda} B(q)`.
@@ -270,45 +362,69 @@ class ModalModel:
         return (Bq * self.input_gain).T
 
     def step(self, x: np.ndarray, u: float, q: float) -> np.ndarray:
-        """One exact ZOH step of the modal model from state ``x`` with input ``u`` at ``q``."""
+        r"""One exact ZOH step :math:`x^+ = \tilde{A} x + \tilde{B}(q)\,u` from ``x`` (n,)."""
         return self.A * x + self.B(q) * u
 
     def simulate(self, x0: np.ndarray, u, positions) -> np.ndarray:
-        """Modal states for a piecewise-constant input, shape (n, len(u) + 1).
+        r"""Modal states for a piecewise-constant input, shape (n, len(u) + 1).
 
-        ``positions[i]`` is the actuator position held during step i.
+        .. math::
+
+            x(i+1) = \tilde{A} x(i) + \tilde{B}(q_i)\, u_i, \qquad x(0) = x_0,
+
+        ``positions[i]`` is the actuator position held during step i (a float holds it
+        fixed).
         """
-        u = np.asarray(u, dtype=float)
-        Bd = self.B(np.broadcast_to(np.asarray(positions, dtype=float), u.shape))
+        u = np.atleast_1d(np.asarray(u, dtype=float))
+        if u.ndim != 1:
+            raise ValueError(f"u must be a 1-D sequence of inputs, got shape {u.shape}")
+        x0 = np.asarray(x0, dtype=float)
+        if x0.shape != (self.n_modes,):
+            raise ValueError(f"x0 must have shape ({self.n_modes},), got {x0.shape}")
+        positions = np.asarray(positions, dtype=float)
+        if positions.ndim > 0 and positions.shape != u.shape:
+            raise ValueError(
+                f"positions must be a float or have the shape of u {u.shape}, "
+                f"got {positions.shape}"
+            )
+        Bd = self.B(np.broadcast_to(positions, u.shape)) * u
         X = np.empty((self.n_modes, u.size + 1))
         X[:, 0] = x0
         for i in range(u.size):
-            X[:, i + 1] = self.A * X[:, i] + Bd[:, i] * u[i]
+            X[:, i + 1] = self.A * X[:, i] + Bd[:, i]
         return X
 
     # -- projection and reconstruction ---------------------------------------------
     def project(self, f) -> np.ndarray:
-        r"""Modal coordinates :math:`x_n = \int_0^l f(\zeta)\phi_n(\zeta)\,d\zeta` of a profile.
+        r"""Modal coordinates of a profile, :math:`x_n = \int_0^l f(\zeta)\phi_n(\zeta)\,d\zeta`.
 
-        ``f`` is a callable of the position. The integral uses composite Gauss–Legendre
-        quadrature (128 panels of 8 points), exact for polynomials of degree 15 on each
-        panel, so smooth profiles are projected to near machine precision.
+        ``f`` is a callable of the position (a constant return value is broadcast). The
+        integral uses composite Gauss–Legendre quadrature with 8 points on each of
+        ``max(128, n_modes)`` panels: exact for polynomials of degree 15 on each panel,
+        and at most half a period of the highest :math:`\phi_n` per panel, so smooth
+        profiles are projected to near machine precision for any number of modes.
         """
         if not callable(f):
             raise ValueError("f must be a callable profile f(z)")
-        z, w = _gauss_rule(self.pde.length)
+        z, w = _gauss_rule(self.pde.length, panels=max(128, self.n_modes))
         values = np.asarray(f(z), dtype=float)
+        if values.ndim == 0:
+            values = np.full_like(z, values)
         if values.shape != z.shape:
             raise ValueError(f"f(z) must return an array shaped like z, got {values.shape}")
-        return (w * values) @ self.basis(z)
+        wf = w * values
+        chunk = 4096  # bounds the memory of the (points, modes) basis block
+        return sum(
+            wf[i : i + chunk] @ self.basis(z[i : i + chunk]) for i in range(0, z.size, chunk)
+        )
 
     def profile(self, x, z) -> np.ndarray:
-        r"""Profile values :math:`\sum_n x_n \phi_n(z)`.
+        r"""Profile values :math:`x(z) = \sum_n x_n \phi_n(z)`.
 
         ``x`` has shape (n,) or (n, T); the result has shape (len(z),) or (len(z), T).
         """
         x = np.asarray(x, dtype=float)
-        if x.shape[0] != self.n_modes:
+        if x.ndim == 0 or x.shape[0] != self.n_modes:
             raise ValueError(f"x must have {self.n_modes} modal coordinates, got shape {x.shape}")
         return self.basis(z) @ x
 
