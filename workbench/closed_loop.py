@@ -1,0 +1,200 @@
+r"""The closed loop: a modal MPC acting on the high-fidelity plant.
+
+At every sample :math:`t_i = i h` the controller reads the plant's state as modal
+coordinates (full state feedback, as in the paper), solves the MPC for the actuator path
+it is given over the horizon, applies the first input :math:`u(i \mid i)` for one sample
+with the actuator at the path's first position, and repeats:
+
+.. math::
+
+    x_{\text{model}}(i) = \mathcal{P}_n x_{\text{plant}}(t_i), \qquad
+    u_i = u^\star(i \mid i), \qquad
+    x_{\text{plant}}(t_{i+1}) = \text{plant step}(x_{\text{plant}}(t_i), u_i, q_i).
+
+The recorded closed-loop cost uses the MPC's stage cost on the plant's true state,
+
+.. math::
+
+    J_{\text{cl}} = \sum_{i=0}^{T-1} Q\,\|x(\cdot, t_i)\|_{L^2}^2 + R\,u_i^2,
+
+so that it is comparable between policies and with the MPC's own predicted cost.
+
+If an MPC problem is infeasible at some step (it should not be when the loop is
+stabilized, but a student can set bounds that make it so), the loop applies the next
+input of the last feasible plan, shifted by one step, and records the status; it
+raises :class:`~workbench.errors.SolveError` only when no feasible plan exists at all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from . import _validate as check
+from .errors import SolveError
+
+#: A schedule maps (step i, modal state x, previous input) to the actuator positions
+#: over the horizon.
+Schedule = Callable[[int, np.ndarray, float], np.ndarray]
+
+
+@dataclass(frozen=True)
+class History:
+    """Record of a closed-loop run of ``T`` steps.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T+1,)
+        Sample times, in time units.
+    u : ndarray, shape (T,)
+        Applied inputs, held over each sample.
+    position : ndarray, shape (T,)
+        Actuator position held over each sample, in length units.
+    modes : ndarray, shape (n, T+1)
+        The plant's state projected onto the controller model's n modes.
+    constraint_value : ndarray, shape (T+1,)
+        The plant's true :math:`x(\\zeta_c, t_i)` at the constraint point.
+    slack : ndarray, shape (T,)
+        The slack of the first constrained step of each MPC plan.
+    l2_norm : ndarray, shape (T+1,)
+        :math:`\\|x(\\cdot, t_i)\\|_{L^2}` of the plant state.
+    z : ndarray, shape (Z,)
+        Grid on which the plant's profile is recorded.
+    profile : ndarray, shape (T+1, Z)
+        The plant's profile :math:`x(z, t_i)`.
+    cost : float
+        Closed-loop cost :math:`J_{cl}` (see the module docstring).
+    status : tuple of str, length T
+        The MPC status at each step.
+    decisions : tuple
+        Decisions of the actuator activation policy, empty for a fixed actuator.
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    position: np.ndarray
+    modes: np.ndarray
+    constraint_value: np.ndarray
+    slack: np.ndarray
+    l2_norm: np.ndarray
+    z: np.ndarray
+    profile: np.ndarray
+    cost: float
+    status: tuple[str, ...]
+    decisions: tuple = field(default=())
+
+    @property
+    def max_abs_input(self) -> float:
+        """Largest applied :math:`|u_i|`."""
+        return float(np.max(np.abs(self.u))) if self.u.size else 0.0
+
+    def worst_violation(self, x_bounds: tuple[float, float]) -> float:
+        """Largest violation of ``x_bounds`` by the plant's constraint value (0 if none)."""
+        low, high = x_bounds
+        v = np.maximum(self.constraint_value - high, low - self.constraint_value)
+        return float(max(0.0, np.max(v)))
+
+
+def closed_loop(
+    mpc,
+    plant,
+    x0_profile: Callable[[np.ndarray], np.ndarray],
+    steps: int,
+    schedule: Schedule,
+    progress: bool = False,
+    decisions: Callable[[], tuple] | None = None,
+    n_grid: int = 101,
+    fast: bool = False,
+) -> History:
+    """Run the MPC ``mpc`` in closed loop with ``plant`` for ``steps`` samples.
+
+    ``schedule(i, x, u_prev)`` returns the actuator positions over the horizon as seen at
+    step ``i``; its first entry is where the actuator sits during step ``i``.
+    ``decisions`` is called once at the end to collect the policy's record. The plant's
+    profile is recorded on ``n_grid`` equispaced points. ``fast`` is passed on to
+    ``mpc.solve`` (the condensed formulation's direct solver path).
+
+    ``mpc`` is an :class:`~workbench.mmpc.MMPCProblem`: the loop uses its ``model``,
+    ``horizon``, ``constraint_point``, the current weights ``Q`` and ``R`` (floats), and
+    ``solve(x0, positions, u_prev=...)``.
+    """
+    T = check.integer_at_least("steps", steps, 1)
+    model = mpc.model
+    if abs(plant.dt - model.dt) > 1e-12 * model.dt:
+        raise ValueError(f"plant.dt ({plant.dt}) must equal the model's dt ({model.dt})")
+    zeta_c = mpc.constraint_point
+    Q, R = mpc.Q, mpc.R
+    n = model.n_modes
+
+    modes = np.empty((n, T + 1))
+    value = np.empty(T + 1)
+    norm = np.empty(T + 1)
+    u = np.empty(T)
+    position = np.empty(T)
+    slack = np.zeros(T)
+    status: list[str] = []
+    z = np.linspace(0.0, model.pde.length, n_grid)
+    profile = np.empty((T + 1, n_grid))
+
+    s = plant.initial_state(x0_profile)
+    u_prev, plan, plan_age = 0.0, None, 0
+    for i in tqdm(range(T), desc="closed loop", disable=not progress, leave=False):
+        x = plant.modal_coordinates(s, n)
+        modes[:, i], value[i], norm[i] = x, plant.point_value(s, zeta_c), plant.l2_norm(s)
+        profile[i] = plant.profile(s, z)
+        path = np.asarray(schedule(i, x, u_prev), dtype=float)
+        sol = mpc.solve(x, path, u_prev=u_prev, fast=fast)
+        status.append(sol.status)
+        if sol.ok:
+            plan, plan_age = sol, 0
+            u[i] = sol.first_input
+            slack[i] = float(sol.slack[0])
+        elif plan is not None and plan_age + 1 < plan.u.size:
+            plan_age += 1
+            u[i] = plan.u[plan_age]
+        else:
+            sol.raise_for_status()
+            raise SolveError("no feasible MPC plan to fall back on", sol.status)
+        position[i] = path[0]
+        s = plant.step(s, u[i], position[i])
+        u_prev = u[i]
+    modes[:, T], value[T], norm[T] = (
+        plant.modal_coordinates(s, n),
+        plant.point_value(s, zeta_c),
+        plant.l2_norm(s),
+    )
+    profile[T] = plant.profile(s, z)
+    cost = float(np.sum(Q * norm[:T] ** 2 + R * u**2))
+    return History(
+        t=np.arange(T + 1) * model.dt,
+        u=u,
+        position=position,
+        modes=modes,
+        constraint_value=value,
+        slack=slack,
+        l2_norm=norm,
+        z=z,
+        profile=profile,
+        cost=cost,
+        status=tuple(status),
+        decisions=decisions() if decisions is not None else (),
+    )
+
+
+def simulate_fixed(
+    mpc,
+    plant,
+    x0_profile: Callable[[np.ndarray], np.ndarray],
+    position: float,
+    steps: int,
+    progress: bool = False,
+    fast: bool = False,
+) -> History:
+    """Closed loop with the actuator held at ``position`` throughout."""
+    path = np.full(mpc.horizon, float(mpc.model.pde.check_position("position", position)))
+    return closed_loop(
+        mpc, plant, x0_profile, steps, lambda i, x, u: path, progress=progress, fast=fast
+    )
