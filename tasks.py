@@ -32,7 +32,7 @@ def _run(*cmd: str | os.PathLike) -> None:
 
 def ensure_venv() -> None:
     """Create ``.venv`` and install ``.[test]`` unless pyproject.toml is unchanged."""
-    if sys.version_info < (3, 11):
+    if sys.version_info < (3, 11):  # noqa: UP036 - tasks.py may run under an older python3
         sys.exit(f"Python >= 3.11 is required, this is {sys.version.split()[0]}")
     digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
     if STAMP.exists() and STAMP.read_text().strip() == digest and PY.exists():

@@ -13,22 +13,32 @@ The modules follow the paper:
 from .dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
 from .errors import InfeasibleError, SolveError
 from .galerkin import ModalModel, ReactionDiffusion, dynamics_constraints, modal_model
+from .mmpc import MMPCProblem, MMPCSolution, build_mmpc
+from .plant import FiniteElementPlant, ModalPlant, PlantRun
+from .policy import simulate
 from .scenario import Scenario, load_scenario, paper_scenario
 
 __all__ = [
     "Arm",
     "DMOCProblem",
+    "FiniteElementPlant",
     "InfeasibleError",
+    "MMPCProblem",
+    "MMPCSolution",
     "ModalModel",
+    "ModalPlant",
+    "PlantRun",
     "ReactionDiffusion",
     "Scenario",
     "SolveError",
     "TransferSolution",
     "build_dmoc",
+    "build_mmpc",
     "dynamics_constraints",
     "load_scenario",
     "modal_model",
     "paper_scenario",
+    "simulate",
 ]
 
 __version__ = "0.1.0"

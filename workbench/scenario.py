@@ -29,6 +29,12 @@ import numpy as np
 
 from . import _validate as check
 from .galerkin import BOUNDARIES, ReactionDiffusion
+from .mmpc import (
+    DEFAULT_SLACK_QUADRATIC_WEIGHT,
+    DEFAULT_SLACK_WEIGHT,
+    FORMULATIONS,
+    QP_SOLVERS,
+)
 
 INITIAL_PROFILES = ("sine", "cosine", "gaussian")
 PLANTS = ("finite_element", "modal")
@@ -63,7 +69,11 @@ class Scenario:
     constraint_point : float
         :math:`\zeta_c` of the point-state constraint :math:`r_w = \delta(\zeta - \zeta_c)`.
     slack_weight : float
-        Penalty weight of the point-constraint slacks (26).
+        Weight :math:`\rho` of the linear (exact) part of the slack penalty; see
+        :func:`~workbench.mmpc.build_mmpc`.
+    slack_quadratic_weight : float
+        Weight :math:`\sigma` of the quadratic part, the paper's
+        :math:`\epsilon^T Q \epsilon` (26).
     du_weight : float
         Weight P on :math:`\Delta u` in (25).
     du_max : float
@@ -91,6 +101,12 @@ class Scenario:
         :math:`p^* = \arg\min_i J_{mmpc}(p_i) + w\,J_{dmoc}(p_j \to p_i)`.
     decision_interval : int
         Samples between decisions while the arm is at rest (1: decide at every sample).
+    mpc_formulation : {"condensed", "sparse"}
+        The MPC formulation used in the closed loop. ``"condensed"`` (states eliminated)
+        is solved directly by ``mpc_solver`` without CVXPY's overhead (``fast=True``);
+        both give the same plan to solver tolerance (``tests/test_mmpc.py``).
+    mpc_solver : str
+        QP solver of the closed-loop MPC.
     plant : {"finite_element", "modal"}
         The high-fidelity plant: P1 finite elements, or a many-mode modal model.
     plant_resolution : int
@@ -109,7 +125,8 @@ class Scenario:
     u_bounds: tuple[float, float] = (-9.0, 9.0)
     x_bounds: tuple[float, float] = (-1.0, 2.0)
     constraint_point: float = 0.41
-    slack_weight: float = 1e4
+    slack_weight: float = DEFAULT_SLACK_WEIGHT
+    slack_quadratic_weight: float = DEFAULT_SLACK_QUADRATIC_WEIGHT
     du_weight: float = 0.0
     du_max: float = math.inf
     cost_modes: str = "all"
@@ -126,6 +143,8 @@ class Scenario:
     alpha: float = 0.5
     transfer_weight: float = DEFAULT_TRANSFER_WEIGHT
     decision_interval: int = 1
+    mpc_formulation: str = "condensed"
+    mpc_solver: str = "DAQP"
     plant: str = "finite_element"
     plant_resolution: int = 401
 
@@ -146,7 +165,8 @@ class Scenario:
         check.bounds("u_bounds", self.u_bounds, allow_none=False)
         check.bounds("x_bounds", self.x_bounds, allow_none=False)
         check.in_interval("constraint_point", self.constraint_point, 0.0, self.length)
-        check.nonnegative("slack_weight", self.slack_weight)
+        check.positive("slack_weight", self.slack_weight)
+        check.nonnegative("slack_quadratic_weight", self.slack_quadratic_weight)
         check.nonnegative("du_weight", self.du_weight)
         if not (self.du_max > 0):
             raise ValueError(f"du_max must be > 0 (inf for no limit), got {self.du_max!r}")
@@ -167,6 +187,12 @@ class Scenario:
         check.in_interval("alpha", self.alpha, 0.0, 1.0)
         check.nonnegative("transfer_weight", self.transfer_weight)
         check.integer_at_least("decision_interval", self.decision_interval, 1)
+        if self.mpc_formulation not in FORMULATIONS:
+            raise ValueError(
+                f"mpc_formulation must be one of {FORMULATIONS}, got {self.mpc_formulation!r}"
+            )
+        if self.mpc_solver not in QP_SOLVERS:
+            raise ValueError(f"mpc_solver must be one of {QP_SOLVERS}, got {self.mpc_solver!r}")
         if self.plant not in PLANTS:
             raise ValueError(f"plant must be one of {PLANTS}, got {self.plant!r}")
         check.integer_at_least("plant_resolution", self.plant_resolution, 2 * self.n_modes + 1)

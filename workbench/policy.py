@@ -1,0 +1,289 @@
+r"""The actuator arm activation policy (paper §III, eq. 30) and the closed-loop study.
+
+At a decision instant the arm rests at :math:`p_j`. For every prespecified position
+:math:`p_i` the policy scores
+
+.. math::
+
+    J(p_i) = J_{mmpc}\big(x(\iota);\ q_0, q_1, \dots, q_{N_d}, p_i, \dots, p_i\big)
+             + w\, J_{dmoc}(p_j \to p_i),
+    \qquad p^* = \arg\min_{p_i} J(p_i),                                         \tag{30}
+
+where the MPC (29a)–(29f) is solved with the input vectors :math:`\tilde B(q_k)` along
+the DMOC trajectory :math:`p_j \to p_i` for the first :math:`N_d` samples and at
+:math:`p_i` after that, and :math:`J_{dmoc}` is the control effort of that transfer
+(10). Staying is the "transfer" :math:`p_j \to p_j`: holding the arm against its spring
+for :math:`N_d` samples, which costs :math:`\tfrac12 (K p_j)^2 N_d h` and is tiny next to
+a move. An infeasible candidate scores :math:`+\infty`.
+
+If :math:`p^* \ne p_j`, the arm follows the committed DMOC trajectory; the MPC is
+re-solved at every sample along it (step 3 of the algorithm) with the remaining
+trajectory as its actuator path, and the next decision comes when the arm is at rest
+at :math:`p^*` (step 4).
+
+The weight :math:`w` (:attr:`~workbench.scenario.Scenario.transfer_weight`) is needed
+because the paper adds the two costs as they are, and they have different units: the
+MPC cost is in (state² + input²) units, the DMOC cost in force²·time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from . import _validate as check
+from .closed_loop import History, closed_loop, simulate_fixed
+from .dmoc import Arm, build_dmoc
+from .galerkin import ModalModel, modal_model
+from .mmpc import MMPCProblem, build_mmpc
+from .plant import FiniteElementPlant, ModalPlant
+from .scenario import Scenario
+
+POLICIES = ("switching", "fixed")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate position scored at a decision instant.
+
+    ``score`` is ``mpc_cost + transfer_weight * dmoc_cost``, or ``inf`` if the MPC
+    along that transfer is infeasible.
+    """
+
+    position: float
+    mpc_cost: float
+    dmoc_cost: float
+    score: float
+    status: str
+
+    @property
+    def feasible(self) -> bool:
+        return bool(np.isfinite(self.score))
+
+
+@dataclass(frozen=True)
+class Decision:
+    """A decision of the policy (30): when, from where, every candidate, and the choice."""
+
+    step: int
+    time: float
+    current: float
+    candidates: tuple[Candidate, ...]
+    choice: float
+
+    @property
+    def moves(self) -> bool:
+        return self.choice != self.current
+
+
+@dataclass(frozen=True)
+class TransferTable:
+    r"""DMOC transfers between every ordered pair of prespecified positions.
+
+    ``trajectory[j][i]`` is :math:`q_0, \dots, q_{N_d}` from ``positions[j]`` to
+    ``positions[i]`` (rest to rest), and ``cost[j, i]`` its :math:`J_{dmoc}`.
+    """
+
+    positions: tuple[float, ...]
+    trajectory: tuple[tuple[np.ndarray, ...], ...]
+    cost: np.ndarray
+
+    def index(self, p: float) -> int:
+        return self.positions.index(p)
+
+
+def transfer_table(scenario: Scenario) -> TransferTable:
+    """Solve DMOC for every ordered pair of ``scenario.positions``, re-using one DPP problem."""
+    sc = scenario
+    arm = Arm(mass=sc.arm_mass, damping=sc.arm_damping, stiffness=sc.arm_stiffness)
+    p = sc.positions
+    tr = build_dmoc(arm, start=p[0], end=p[0], steps=sc.dmoc_steps, dt=sc.dt, alpha=sc.alpha)
+    m = len(p)
+    cost = np.zeros((m, m))
+    traj: list[list[np.ndarray]] = []
+    for j in range(m):
+        row = []
+        for i in range(m):
+            # i == j too: holding the arm against its spring at p_j is not free.
+            sol = tr.solve(start=p[j], end=p[i])
+            row.append(np.asarray(sol.q, dtype=float))
+            cost[j, i] = sol.cost
+        traj.append(row)
+    return TransferTable(p, tuple(tuple(r) for r in traj), cost)
+
+
+class SwitchingPolicy:
+    """The actuator activation policy as a schedule for :func:`~workbench.closed_loop.closed_loop`.
+
+    Call it with ``(step, modal_state, previous_input)``; it returns the actuator path over the MPC
+    horizon and records its :class:`Decision` objects in :attr:`decisions`.
+    """
+
+    def __init__(
+        self, scenario: Scenario, mpc: MMPCProblem, table: TransferTable, fast: bool = False
+    ) -> None:
+        self.scenario = scenario
+        self.mpc = mpc
+        self.fast = fast
+        self.table = table
+        self.position = scenario.start_position
+        self.decisions: list[Decision] = []
+        self._route: np.ndarray | None = None  # committed trajectory during a transfer
+        self._target = self.position
+        self._route_step = 0
+        self._rest_steps = 0
+
+    def _path(self, route: np.ndarray, k: int = 0) -> np.ndarray:
+        """Actuator positions over the horizon along ``route`` from its sample ``k`` on."""
+        N = self.mpc.horizon
+        rest = route[k:]
+        if rest.size >= N:
+            return rest[:N].copy()
+        return np.concatenate([rest, np.full(N - rest.size, route[-1])])
+
+    def __call__(self, step: int, x: np.ndarray, u_prev: float) -> np.ndarray:
+        if self._route is not None:
+            self._route_step += 1
+            if self._route_step < self._route.size - 1:
+                return self._path(self._route, self._route_step)
+            self.position = self._target
+            self._route, self._rest_steps = None, 0
+        if self._rest_steps % self.scenario.decision_interval == 0:
+            self._decide(step, x, u_prev)
+        self._rest_steps += 1
+        if self._route is not None:
+            self._rest_steps = 0
+            return self._path(self._route, 0)
+        return np.full(self.mpc.horizon, self.position)
+
+    def _decide(self, step: int, x: np.ndarray, u_prev: float) -> None:
+        tab, w = self.table, self.scenario.transfer_weight
+        j = tab.index(self.position)
+        candidates = []
+        for i, p in enumerate(tab.positions):
+            path = self._path(tab.trajectory[j][i])
+            sol = self.mpc.solve(x, path, u_prev=u_prev, fast=self.fast)
+            dmoc = float(tab.cost[j, i])
+            score = sol.cost + w * dmoc if sol.ok else np.inf
+            candidates.append(Candidate(p, float(sol.cost), dmoc, float(score), sol.status))
+        scores = np.array([c.score for c in candidates])
+        best = int(np.argmin(scores))
+        if not scores[best] < scores[j]:  # ties, and an all-infeasible set, keep the arm still
+            best = j
+        choice = tab.positions[best]
+        self.decisions.append(
+            Decision(step, step * self.scenario.dt, self.position, tuple(candidates), choice)
+        )
+        if best != j:
+            self._route, self._route_step = tab.trajectory[j][best], 0
+            self._target = choice
+
+
+@dataclass(frozen=True)
+class Study:
+    """The objects a scenario builds: model, MPC, plant and DMOC transfer table."""
+
+    scenario: Scenario
+
+    @cached_property
+    def model(self) -> ModalModel:
+        sc = self.scenario
+        return modal_model(sc.pde, sc.n_modes, sc.dt)
+
+    @cached_property
+    def mpc(self) -> MMPCProblem:
+        sc = self.scenario
+        return build_mmpc(
+            self.model,
+            horizon=sc.horizon,
+            Q=sc.Q,
+            R=sc.R,
+            u_bounds=sc.u_bounds,
+            x_bounds=sc.x_bounds,
+            constraint_point=sc.constraint_point,
+            slack_weight=sc.slack_weight,
+            slack_quadratic_weight=sc.slack_quadratic_weight,
+            du_weight=sc.du_weight,
+            du_max=None if np.isinf(sc.du_max) else sc.du_max,
+            cost_modes=sc.cost_modes,
+            formulation=sc.mpc_formulation,
+            solver=sc.mpc_solver,
+        )
+
+    @property
+    def fast(self) -> bool:
+        """Solve the condensed MPC directly, without CVXPY (see ``MMPCProblem.solve``)."""
+        return self.scenario.mpc_formulation == "condensed"
+
+    @cached_property
+    def plant(self):
+        sc = self.scenario
+        if sc.plant == "modal":
+            return ModalPlant(sc.pde, dt=sc.dt, n_modes=sc.plant_resolution)
+        return FiniteElementPlant(sc.pde, dt=sc.dt, n_nodes=sc.plant_resolution)
+
+    @cached_property
+    def table(self) -> TransferTable:
+        return transfer_table(self.scenario)
+
+
+def simulate(
+    scenario: Scenario,
+    steps: int,
+    policy: str = "switching",
+    plant=None,
+    position: float | None = None,
+    progress: bool = False,
+    study: Study | None = None,
+) -> History:
+    """Run the paper's closed loop for ``steps`` samples.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The study; see :func:`~workbench.scenario.paper_scenario`.
+    steps : int
+        Number of samples (250 samples of h = 0.016 make the paper's 4 time units).
+    policy : {"switching", "fixed"}
+        The activation policy (30), or the actuator held at ``position``.
+    plant : optional
+        The high-fidelity plant; by default the scenario's.
+    position : float, optional
+        For ``policy="fixed"``: where the actuator stays (default: the start position).
+    progress : bool
+        Show a progress bar.
+    study : Study, optional
+        Pre-built objects for this scenario, re-used across calls (the sliders do this).
+    """
+    steps = check.integer_at_least("steps", steps, 1)
+    if policy not in POLICIES:
+        raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
+    study = study if study is not None else Study(scenario)
+    if study.scenario != scenario:
+        raise ValueError("study was built for a different scenario")
+    plant = plant if plant is not None else study.plant
+    x0 = scenario.initial_condition
+    if policy == "fixed":
+        p = scenario.start_position if position is None else position
+        return simulate_fixed(study.mpc, plant, x0, p, steps, progress=progress, fast=study.fast)
+    if position is not None:
+        raise ValueError("position is only used with policy='fixed'")
+    schedule = SwitchingPolicy(scenario, study.mpc, study.table, fast=study.fast)
+    return closed_loop(
+        study.mpc,
+        plant,
+        x0,
+        steps,
+        schedule,
+        progress=progress,
+        decisions=lambda: tuple(schedule.decisions),
+        fast=study.fast,
+    )
+
+
+def fixed_variant(scenario: Scenario, position: float) -> Scenario:
+    """The scenario with the arm starting, and staying, at ``position``."""
+    return dataclasses.replace(scenario, start_position=position)
