@@ -1,0 +1,191 @@
+"""A real browser moves a slider of a panel served by Voilà, and the page must follow.
+
+Voilà serves a one-cell app notebook (the MMPC panel of notebook 03) on a free port of
+127.0.0.1; headless Chromium (Debian's ``/usr/bin/chromium``), driven by Playwright,
+clicks the η slider's track at three quarters of its range (η ≈ 3), and the test checks
+that
+
+* the cost shown in the readout changes, and rises (faster unstable modes cost more, see
+  ``tests/test_panels.py``);
+* the figure changes: a new image ``src`` and different screenshot pixels.
+
+Skipped, with the reason, when Chromium, Voilà or Playwright is missing; ``.ci/run``
+installs them and sets ``WORKBENCH_REQUIRE_BROWSER=1``, which turns the skip into an
+error. Every wait is bounded, and the server is shut down at the end (SIGTERM, which
+makes Voilà shut its kernels down; SIGKILL after a grace period).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import nbformat
+import pytest
+
+CHROMIUM = os.environ.get("WORKBENCH_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+KERNEL = "workbench-browser-test"
+SERVER_TIMEOUT = 60  # s, for Voilà to answer
+PAGE_TIMEOUT = 60_000  # ms, for the page to render the executed panel
+UPDATE_TIMEOUT = 30_000  # ms, for a re-solve and redraw to reach the page
+
+APP = """%matplotlib inline
+from workbench import panels
+
+panel = panels.mpc_panel()
+panel"""
+
+
+def _requirements() -> str | None:
+    if not (Path(CHROMIUM).exists() or shutil.which(CHROMIUM)):
+        return f"Chromium not found at {CHROMIUM} (apt-get install -y chromium)"
+    for module in ("voila", "playwright.sync_api"):
+        try:
+            __import__(module)
+        except ImportError:
+            return f"{module.split('.')[0]} is not installed (pip install voila playwright)"
+    return None
+
+
+# CI installs everything, and sets WORKBENCH_REQUIRE_BROWSER=1 so that a missing piece
+# fails the run instead of skipping the test silently.
+if os.environ.get("WORKBENCH_REQUIRE_BROWSER") == "1" and _requirements() is not None:
+    raise RuntimeError(f"the browser test cannot run: {_requirements()}")
+pytestmark = pytest.mark.skipif(_requirements() is not None, reason=str(_requirements()))
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for_server(port: int, proc: subprocess.Popen, log: Path) -> None:
+    """Wait until Voilà listens on ``port`` (a TCP connect; a GET would start a kernel)."""
+    deadline = time.monotonic() + SERVER_TIMEOUT
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            pytest.fail(f"Voilà exited with {proc.returncode}:\n{log.read_text()[-3000:]}")
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=1):
+                return
+        except OSError:
+            time.sleep(0.25)
+    pytest.fail(f"Voilà did not listen within {SERVER_TIMEOUT} s:\n{log.read_text()[-3000:]}")
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGTERM)  # Voilà shuts its kernels down on SIGTERM
+    try:
+        proc.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=10)
+
+
+@pytest.fixture
+def voila_app(tmp_path):
+    """Serve the app notebook with Voilà; yield its URL; stop the server afterwards."""
+    # A kernelspec of this very interpreter, found first through JUPYTER_PATH, so that the
+    # served kernel imports the same workbench as the test whatever else is installed.
+    spec_dir = tmp_path / "jupyter" / "kernels" / KERNEL
+    spec_dir.mkdir(parents=True)
+    spec = {
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "workbench (test)",
+        "language": "python",
+    }
+    (spec_dir / "kernel.json").write_text(json.dumps(spec))
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(APP)])
+    nb.metadata["kernelspec"] = {"name": KERNEL, "display_name": "workbench", "language": "python"}
+    app = tmp_path / "app.ipynb"
+    nbformat.write(nb, app)
+
+    port = _free_port()
+    log = tmp_path / "voila.log"
+    env = dict(os.environ, JUPYTER_PATH=str(tmp_path / "jupyter"))
+    with log.open("w") as out:
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "voila",
+                str(app),
+                "--no-browser",
+                f"--port={port}",
+                "--Voila.ip=127.0.0.1",
+                "--ServerApp.port_retries=0",
+            ],
+            cwd=tmp_path,
+            env=env,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
+    try:
+        _wait_for_server(port, proc, log)
+        yield f"http://127.0.0.1:{port}/"
+    finally:
+        _stop(proc)
+
+
+def test_moving_a_slider_changes_the_number_and_the_figure(voila_app):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(
+            executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True, timeout=PAGE_TIMEOUT
+        )
+        try:
+            page = browser.new_page(viewport={"width": 1200, "height": 1400})
+            page.set_default_timeout(UPDATE_TIMEOUT)
+            page.goto(voila_app, timeout=PAGE_TIMEOUT)
+            page.wait_for_selector(".workbench-panel td.wb-cost", timeout=PAGE_TIMEOUT)
+            cost_before = page.inner_text("td.wb-cost")
+            image = page.locator(".workbench-panel img").first
+            src_before = image.get_attribute("src")
+            pixels_before = image.screenshot()
+
+            eta = page.locator(".widget-slider", has=page.locator("label", has_text="η"))
+            assert eta.count() == 1
+            eta_before = eta.locator(".widget-readout").inner_text()
+            box = eta.locator(".noUi-target").bounding_box()
+            page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + box["height"] / 2)
+
+            page.wait_for_function(
+                "old => document.querySelector('td.wb-cost').innerText !== old",
+                arg=cost_before,
+                timeout=UPDATE_TIMEOUT,
+            )
+            page.wait_for_function(
+                "old => document.querySelector('.workbench-panel img').src !== old",
+                arg=src_before,
+                timeout=UPDATE_TIMEOUT,
+            )
+            cost_after = page.inner_text("td.wb-cost")
+            eta_after = float(eta.locator(".widget-readout").inner_text())
+            pixels_after = image.screenshot()
+        finally:
+            browser.close()
+
+    assert eta_after > float(eta_before) + 0.5  # the click moved η up (to about 3)
+    assert float(cost_after) > float(cost_before)  # faster unstable modes cost more
+    assert pixels_after != pixels_before

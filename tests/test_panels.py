@@ -1,0 +1,284 @@
+"""The widget panels, driven programmatically: set a control, check what the model says.
+
+Each test moves controls the way a slider release does (setting ``.value`` fires the
+same observer) and checks the reported numbers against a direction or a relation that
+follows from the model, derived in the test's docstring, never against an earlier output
+of the panel.
+"""
+
+from __future__ import annotations
+
+import math
+
+import ipywidgets as W
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench import panels
+from workbench.reference.arm import min_energy_cost
+from workbench.report import run_study
+
+
+def rel(a: float, b: float) -> float:
+    return abs(a - b) / max(abs(a), abs(b))
+
+
+# -- the panel machinery ------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def mpc():
+    return panels.mpc_panel()
+
+
+@pytest.mark.parametrize(
+    "make", [panels.dmoc_panel, panels.galerkin_panel, panels.mpc_panel, panels.decision_panel]
+)
+def test_every_slider_fires_on_release_only(make):
+    sliders = 0
+    for name, control in make().controls.items():
+        if isinstance(
+            control, W.FloatSlider | W.FloatLogSlider | W.IntSlider | W.FloatRangeSlider
+        ):
+            sliders += 1
+            assert control.continuous_update is False, name
+    assert sliders >= 3
+
+
+def test_a_panel_draws_its_default_result_and_displays_statically(mpc):
+    assert mpc.updates >= 1 and mpc.error is None
+    assert mpc.numbers["status"] == "optimal"
+    assert mpc.images.children and bytes(mpc.images.children[0].value).startswith(b"\x89PNG")
+    bundle = mpc._repr_mimebundle_()
+    assert "application/vnd.jupyter.widget-view+json" in bundle
+    assert bundle["image/png"].startswith("iVBORw0KGgo")  # base64 of the PNG signature
+    assert "cost" in bundle["text/plain"]
+
+
+def test_moving_a_slider_resolves_and_redraws(mpc):
+    before, png = mpc.numbers["cost"], bytes(mpc.images.children[0].value)
+    updates = mpc.updates
+    mpc.controls["R"].value = 1.0  # 100× the default: the plan must change visibly
+    assert mpc.updates == updates + 1
+    assert mpc.numbers["cost"] != before
+    assert bytes(mpc.images.children[0].value) != png
+    mpc.controls["R"].value = 0.01
+
+
+def test_weights_and_bounds_reuse_the_compiled_problem(mpc):
+    """Q, R, the bounds and ρ are DPP parameters: no rebuild. N is structural: rebuild."""
+    builds = mpc.cache.builds
+    mpc.set(Q=50.0, R=0.02, u_bounds=(-10.0, 10.0), x_bounds=(-1.5, 2.0), slack_weight=1e5)
+    assert mpc.cache.builds == builds
+    mpc.set(horizon=40)
+    assert mpc.cache.builds == builds + 1
+    mpc.set(Q=100.0, R=0.01, u_bounds=(-9.0, 9.0), x_bounds=(-1.0, 2.0), slack_weight=1e4)
+    mpc.set(horizon=50)
+
+
+def test_an_infeasible_setting_is_reported_not_raised(mpc):
+    """|u| ≤ 0.01 cannot bring the unstable modes to zero in N steps (29f)."""
+    good = dict(mpc.numbers)
+    mpc.set(u_bounds=(-0.01, 0.01))
+    assert mpc.error is not None and "infeasible" in mpc.error
+    assert "infeasible" in mpc.readout.value
+    assert mpc.numbers == good  # the last valid result stays
+    mpc.set(u_bounds=(-9.0, 9.0))
+    assert mpc.error is None
+
+
+def test_unknown_control_names_are_rejected(mpc):
+    with pytest.raises(ValueError, match="unknown control"):
+        mpc.set(gamma=1.0)
+
+
+# -- 03: the MPC responds as the model says -----------------------------------------------
+def _cost(panel, **values) -> float:
+    panel.set(**values)
+    assert panel.error is None, panel.error
+    return panel.numbers["cost"]
+
+
+def test_raising_eta_raises_the_mpc_cost():
+    r"""η shifts every eigenvalue up, λ_n = η − κ(nπ)²: the modes grow faster.
+
+    In continuous time the substitution u(t) = e^{Δη t} u'(t), x = e^{Δη t} x' maps a plan
+    of the slower PDE onto one of the faster PDE with pointwise larger |x| and |u|, both
+    bounds containing 0, so the slower PDE's optimum is no larger; the sampled problem
+    follows it up to O(h) corrections, far below the change tested here.
+    """
+    p = panels.mpc_panel()
+    costs = [_cost(p, eta=eta) for eta in (1.2, 1.6631, 2.0, 2.4)]
+    assert all(b > a for a, b in zip(costs, costs[1:], strict=False)), costs
+
+
+def test_lowering_kappa_raises_the_mpc_cost():
+    """Smaller κ raises every λ_n (n ≥ 1): the same x0 costs more to bring down."""
+    p = panels.mpc_panel()
+    costs = [_cost(p, kappa=k) for k in (0.3, 0.2, 0.15, 0.12)]
+    assert all(b > a for a, b in zip(costs, costs[1:], strict=False)), costs
+
+
+def test_widening_the_input_bounds_cannot_raise_the_cost():
+    """A wider box (29c) only enlarges the feasible set of the same objective."""
+    p = panels.mpc_panel()
+    costs = [_cost(p, u_bounds=(-b, b)) for b in (8.0, 9.0, 12.0, 20.0)]
+    for a, b in zip(costs, costs[1:], strict=False):
+        assert b <= a * (1 + 1e-6), costs
+    p.set(u_bounds=(-6.0, 6.0))
+    assert p.numbers["max |u|"] <= 6.0 + 1e-6
+
+
+@pytest.mark.parametrize("name, values", [("R", (1e-3, 1e-2, 1e-1)), ("Q", (10.0, 100.0, 1e3))])
+def test_a_larger_weight_cannot_lower_the_cost(name, values):
+    """The objective is nondecreasing in Q and in R for every plan, so is its minimum."""
+    p = panels.mpc_panel()
+    costs = [_cost(p, **{name: v}) for v in values]
+    for a, b in zip(costs, costs[1:], strict=False):
+        assert b >= a * (1 - 1e-6), costs
+
+
+@pytest.mark.parametrize(
+    "name, values",
+    [("slack_weight", (1e2, 1e4, 1e6)), ("slack_quadratic_weight", (1.0, 1e2, 1e4))],
+)
+def test_a_larger_slack_weight_cannot_lower_the_cost(name, values):
+    """The penalty ρΣε + σΣε² grows with ρ and σ for every plan (ε ≥ 0)."""
+    p = panels.mpc_panel()
+    costs = [_cost(p, **{name: v}) for v in values]
+    for a, b in zip(costs, costs[1:], strict=False):
+        assert b >= a * (1 - 1e-6), costs
+
+
+def test_the_number_of_unstable_modes_follows_the_spectrum():
+    r"""λ_n = η − κ(nπ)² ≥ 0 for n = 0 … ⌊√(η/κ)/π⌋ (Neumann, l = 1)."""
+    p = panels.mpc_panel()
+    for kappa, eta in ((0.15, 1.6631), (0.05, 1.6631), (0.15, 0.5)):
+        p.set(kappa=kappa, eta=eta)
+        expected = math.floor(math.sqrt(eta / kappa) / math.pi) + 1
+        assert p.numbers["unstable modes"] == expected
+
+
+# -- 01: DMOC --------------------------------------------------------------------------------
+def test_dmoc_cost_scales_with_mass_squared_without_spring_and_damping():
+    r"""With C = K = 0 the discrete equations (10) read M(v_k − v_{k−1})/h = (1−α)u_{k+α}
+    + αu_{k−1+α} with rest-to-rest ends: substituting u = M w leaves a problem in (q, w)
+    that does not involve M, with cost M²·½hΣw². So J_dmoc ∝ M², exactly."""
+    p = panels.dmoc_panel()
+    p.set(damping=0.0, stiffness=0.0, mass=1000.0)
+    j1 = p.numbers["J_dmoc"]
+    p.set(mass=2000.0)
+    assert p.numbers["J_dmoc"] / j1 == pytest.approx(4.0, rel=1e-6)
+    p.set(mass=500.0)
+    assert p.numbers["J_dmoc"] / j1 == pytest.approx(0.25, rel=1e-6)
+
+
+def test_dmoc_transfer_is_translation_invariant_without_spring():
+    """With K = 0 nothing depends on where the arm is, only on the distance moved."""
+    p = panels.dmoc_panel()
+    p.set(stiffness=0.0, start=0.1, end=0.3)
+    j = p.numbers["J_dmoc"]
+    p.set(start=0.5, end=0.7)
+    assert p.numbers["J_dmoc"] == pytest.approx(j, rel=1e-6)
+
+
+def test_dmoc_panel_agrees_with_the_gramian():
+    """Fig. 2's transfer with α = ½, N_d = 25: second order, about 1.6e-3 from J*."""
+    p = panels.dmoc_panel()
+    assert abs(p.numbers["relative difference"]) < 5e-3
+    exact = min_energy_cost(wb.Arm.scaled(10), 0.1, 0.0, 0.3, 0.0, 0.4)
+    assert p.numbers["J_continuous"] == pytest.approx(exact)
+
+
+# -- 02: Galerkin ----------------------------------------------------------------------------
+def test_more_modes_lower_the_truncation_error():
+    """The n kept coordinates are exact in open loop, so the error is the norm of the
+    neglected ones (Parseval): it cannot grow when modes are added."""
+    p = panels.galerkin_panel()
+    errors = []
+    for n in (4, 8, 16):
+        p.set(n_modes=n)
+        errors.append(p.numbers["L2 error vs series"])
+    assert all(b < a for a, b in zip(errors, errors[1:], strict=False)), errors
+
+
+def test_raising_eta_shifts_the_spectrum():
+    r"""λ_0 = η exactly (Neumann), and λ_n ≥ 0 for n ≤ √(η/κ)/π: more modes are unstable."""
+    p = panels.galerkin_panel(n_modes=8)
+    counts = []
+    for eta in (1.6631, 4.5):
+        p.set(kappa=0.1, eta=eta)
+        assert p.numbers["largest λ"] == pytest.approx(eta)
+        counts.append(p.numbers["unstable modes"])
+        assert counts[-1] == math.floor(math.sqrt(eta / 0.1) / math.pi) + 1
+    assert counts[1] > counts[0]
+
+
+# -- 04: the policy --------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def decision():
+    return panels.decision_panel()
+
+
+def _candidates(panel):
+    n = panel.numbers
+    mpc = {float(k[7:-1]): v for k, v in n.items() if k.startswith("J_mmpc(")}
+    dmoc = {float(k.split("→")[1][:-1]): v for k, v in n.items() if k.startswith("J_dmoc(")}
+    return mpc, dmoc
+
+
+def test_a_tiny_transfer_weight_goes_where_the_mpc_is_cheapest(decision):
+    """With w → 0, (30) is the argmin of J_mmpc over the feasible candidates."""
+    decision.set(transfer_weight=1e-9)
+    mpc, _ = _candidates(decision)
+    feasible = {p: c for p, c in mpc.items() if math.isfinite(c)}
+    assert decision.numbers["choice p*"] == min(feasible, key=feasible.get)
+
+
+def test_a_large_transfer_weight_keeps_the_arm_still(decision):
+    """If every move's w·J_dmoc exceeds the MPC cost of staying, (30) stays."""
+    decision.set(transfer_weight=1.0)
+    mpc, dmoc = _candidates(decision)
+    start = wb.paper_scenario().start_position
+    stay = mpc[start] + dmoc[start]
+    assert all(dmoc[p] > stay for p in dmoc if p != start)
+    assert decision.numbers["choice p*"] == start
+    assert decision.numbers["moves"] is False
+    decision.set(transfer_weight=wb.paper_scenario().transfer_weight)
+
+
+def test_a_heavier_arm_costs_more_to_move(decision):
+    """J_dmoc ∝ M² for the spring-free arm; Fig. 2's arm is nearly so (ωT ≈ 0.06)."""
+    decision.set(arm_mass=1000.0)
+    _, light = _candidates(decision)
+    decision.set(arm_mass=10_000.0)
+    _, heavy = _candidates(decision)
+    for p in light:
+        if light[p] > 1e3:  # a real transfer, not holding still
+            assert heavy[p] / light[p] == pytest.approx(100.0, rel=2e-2)
+    decision.set(arm_mass=1000.0)
+
+
+# -- the Run-button panels -------------------------------------------------------------------
+def test_closed_loop_panel_runs_on_its_button_only():
+    p = panels.closed_loop_panel(steps=20)
+    assert p.button is not None and p.updates == 1
+    cost = p.numbers["closed-loop cost"]
+    p.controls["steps"].value = 30
+    assert p.updates == 1  # a slider alone does not run the loop
+    p.button.click()
+    assert p.updates == 2 and p.error is None
+    assert p.result.u.shape == (30,)
+    assert np.all(np.abs(p.result.u) <= 9.0 + 1e-6)
+    assert p.numbers["closed-loop cost"] > cost  # 10 more nonnegative stage costs
+
+
+def test_study_panel_reuses_a_given_result():
+    sc = wb.paper_scenario()
+    result = run_study(sc, steps=10)
+    p = panels.study_panel(sc, steps=10, result=result)
+    assert p.result[0] is result
+    assert p.numbers["switching"] == pytest.approx(result.switching.cost)
+    assert len(p.images.children) == 5
+    p.button.click()  # a fresh run of the same, deterministic study
+    assert p.result[0] is not result
+    assert p.numbers["switching"] == pytest.approx(result.switching.cost, rel=1e-9)

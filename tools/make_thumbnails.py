@@ -1,0 +1,92 @@
+"""Regenerate the README thumbnails of the notebooks' main figures.
+
+    .venv/bin/python tools/make_thumbnails.py [--out docs/thumbnails] [--width 360]
+
+One small PNG per notebook, drawn with the same workbench calls the notebook makes:
+
+* ``01_dmoc.png`` — Fig. 2, the DMOC transfer 0.1 → 0.3 with the continuous optimum;
+* ``02_galerkin.png`` — the modal models converging to the finite-element plant;
+* ``03_mmpc.png`` — one MMPC plan from sin(πζ), actuator at 0.1;
+* ``04_switching_policy.png`` — Fig. 5, the arm moved by the activation policy (30);
+* ``05_paper_study.png`` — Fig. 3, the state of the PDE in the closed loop.
+
+It takes about half a minute (one 250-sample switching run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import workbench as wb  # noqa: E402
+from workbench.mmpc import build_mmpc  # noqa: E402
+from workbench.plant import open_loop_study  # noqa: E402
+from workbench.plots.dmoc import plot_transfer  # noqa: E402
+from workbench.plots.galerkin import plot_convergence  # noqa: E402
+from workbench.plots.mmpc import plot_plan  # noqa: E402
+from workbench.plots.study import plot_arm, plot_profile  # noqa: E402
+from workbench.policy import simulate  # noqa: E402
+from workbench.reference.arm import min_energy_transfer  # noqa: E402
+
+
+def figures(steps: int = 250) -> dict:
+    """The main figure of each notebook, by thumbnail file name."""
+    sc = wb.paper_scenario()
+    arm = wb.Arm(mass=sc.arm_mass, damping=sc.arm_damping, stiffness=sc.arm_stiffness)
+
+    tr = wb.build_dmoc(arm, start=0.1, end=0.3, steps=sc.dmoc_steps, dt=sc.dt, alpha=sc.alpha)
+    sol = tr.solve()
+    exact = min_energy_transfer(arm, 0.1, 0.0, 0.3, 0.0, tr.duration)
+    t = np.linspace(0.0, tr.duration, 201)
+    x = exact.state(t)
+    ref = {"t": t, "q": x[:, 0], "v": x[:, 1], "u": exact.control(t)}
+    fig2 = plot_transfer(sol, reference=ref, title="Fig. 2: DMOC transfer 0.1 → 0.3")
+
+    convergence = plot_convergence(open_loop_study(sc.pde, dt=sc.dt))
+
+    model = wb.modal_model(sc.pde, sc.n_modes, sc.dt)
+    mpc = build_mmpc(
+        model,
+        horizon=sc.horizon,
+        Q=sc.Q,
+        R=sc.R,
+        u_bounds=sc.u_bounds,
+        x_bounds=sc.x_bounds,
+        constraint_point=sc.constraint_point,
+        slack_weight=sc.slack_weight,
+    )
+    plan = mpc.solve(model.project(sc.initial_condition), sc.start_position)
+    plan_fig = plot_plan(plan, title="MMPC plan from sin(πζ), actuator at 0.1")
+
+    hist = simulate(sc, steps, "switching")
+    return {
+        "01_dmoc.png": fig2,
+        "02_galerkin.png": convergence,
+        "03_mmpc.png": plan_fig,
+        "04_switching_policy.png": plot_arm(hist, sc.positions),
+        "05_paper_study.png": plot_profile(hist),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "thumbnails")
+    parser.add_argument("--width", type=int, default=360, help="thumbnail width in pixels")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name, fig in figures().items():
+        width_inches = fig.get_size_inches()[0]
+        path = args.out / name
+        fig.savefig(path, dpi=args.width / width_inches)
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
