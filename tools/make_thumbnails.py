@@ -19,52 +19,28 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import workbench as wb  # noqa: E402
-from workbench.mmpc import build_mmpc  # noqa: E402
 from workbench.plant import open_loop_study  # noqa: E402
-from workbench.plots.dmoc import plot_transfer  # noqa: E402
 from workbench.plots.galerkin import plot_convergence  # noqa: E402
 from workbench.plots.mmpc import plot_plan  # noqa: E402
 from workbench.plots.study import plot_arm, plot_profile  # noqa: E402
-from workbench.policy import simulate  # noqa: E402
-from workbench.reference.arm import min_energy_transfer  # noqa: E402
+from workbench.policy import Study, simulate  # noqa: E402
+from workbench.report import fig2_transfer  # noqa: E402
 
 
 def figures(steps: int = 250) -> dict:
     """The main figure of each notebook, by thumbnail file name."""
     sc = wb.paper_scenario()
-    arm = wb.Arm(mass=sc.arm_mass, damping=sc.arm_damping, stiffness=sc.arm_stiffness)
-
-    tr = wb.build_dmoc(arm, start=0.1, end=0.3, steps=sc.dmoc_steps, dt=sc.dt, alpha=sc.alpha)
-    sol = tr.solve()
-    exact = min_energy_transfer(arm, 0.1, 0.0, 0.3, 0.0, tr.duration)
-    t = np.linspace(0.0, tr.duration, 201)
-    x = exact.state(t)
-    ref = {"t": t, "q": x[:, 0], "v": x[:, 1], "u": exact.control(t)}
-    fig2 = plot_transfer(sol, reference=ref, title="Fig. 2: DMOC transfer 0.1 → 0.3")
-
+    fig2 = fig2_transfer(sc)
     convergence = plot_convergence(open_loop_study(sc.pde, dt=sc.dt))
-
-    model = wb.modal_model(sc.pde, sc.n_modes, sc.dt)
-    mpc = build_mmpc(
-        model,
-        horizon=sc.horizon,
-        Q=sc.Q,
-        R=sc.R,
-        u_bounds=sc.u_bounds,
-        x_bounds=sc.x_bounds,
-        constraint_point=sc.constraint_point,
-        slack_weight=sc.slack_weight,
-    )
-    plan = mpc.solve(model.project(sc.initial_condition), sc.start_position)
+    study = Study(sc)
+    plan = study.mpc.solve(study.model.project(sc.initial_condition), sc.start_position)
     plan_fig = plot_plan(plan, title="MMPC plan from sin(πζ), actuator at 0.1")
 
-    hist = simulate(sc, steps, "switching")
+    hist = simulate(sc, steps, "switching", study=study)
     return {
         "01_dmoc.png": fig2,
         "02_galerkin.png": convergence,

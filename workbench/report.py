@@ -198,9 +198,9 @@ def write_summary(summary: dict, out: Path) -> tuple[Path, Path]:
     return md, js
 
 
-def write_dmoc_figures(scenario: Scenario, out: Path) -> list[Path]:
-    """Fig. 2 (the DMOC transfer 0.1 → 0.3 of the scenario's arm, with the continuous
-    optimum overlaid) and the energy behaviour of the free flow, as PNGs in ``out``."""
+def fig2_transfer(scenario: Scenario):
+    """Fig. 2: the DMOC transfer 0.1 → 0.3 of the scenario's arm, with the continuous
+    minimum-energy optimum (:mod:`workbench.reference.arm`) overlaid."""
     from .plots import dmoc as plots
 
     sc = scenario
@@ -213,11 +213,16 @@ def write_dmoc_figures(scenario: Scenario, out: Path) -> list[Path]:
     reference = {"t": t, "q": x[:, 0], "v": x[:, 1], "u": exact.control(t)}
     title = (
         f"Fig. 2: DMOC transfer {start:g} → {end:g}, N_d = {sc.dmoc_steps}, h = {sc.dt:g}, "
-        f"α = {sc.alpha:g} (M = {arm.mass:g}, C = {arm.damping:g}, K = {arm.stiffness:g})"
+        f"α = {sc.alpha:g}\narm M = {arm.mass:g}, C = {arm.damping:g}, K = {arm.stiffness:g}"
     )
-    fig2 = plots.plot_transfer(sol, reference=reference, title=title)
+    return plots.plot_transfer(sol, reference=reference, title=title)
 
-    # The free flow of a unit oscillator (ω = 2π) with ωh = 0.0314 over 10⁴ steps (50 periods).
+
+def energy_figure():
+    """Why DMOC: the energy of the free flow of a unit oscillator (ω = 2π, ωh = 0.0314)
+    over 10⁴ steps (50 periods), variational integrators against explicit Euler."""
+    from .plots import dmoc as plots
+
     osc, h, n = Arm(mass=1.0, stiffness=(2 * np.pi) ** 2), 0.005, 10_000
     t_free, q_vi, v_vi = integrate(osc, 1.0, 0.0, h, n, alpha=0.5)
     _, q_se, v_se = integrate(osc, 1.0, 0.0, h, n, alpha=0.0)
@@ -227,8 +232,12 @@ def write_dmoc_figures(scenario: Scenario, out: Path) -> list[Path]:
         "variational, α = 0": energy(osc, q_se, v_se),
         "explicit Euler": energy(osc, q_eu, v_eu),
     }
-    fig_e = plots.plot_energy(t_free, energies, title="Why DMOC: energy of the free flow")
+    return plots.plot_energy(t_free, energies, title="Why DMOC: energy of the free flow")
+
+
+def write_dmoc_figures(scenario: Scenario, out: Path) -> list[Path]:
+    """Write :func:`fig2_transfer` and :func:`energy_figure` as PNGs into ``out``."""
     paths = [out / "fig2_dmoc_transfer.png", out / "dmoc_energy.png"]
-    for fig, path in zip((fig2, fig_e), paths, strict=True):
+    for fig, path in zip((fig2_transfer(scenario), energy_figure()), paths, strict=True):
         fig.savefig(path, dpi=120)
     return paths
