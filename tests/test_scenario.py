@@ -101,3 +101,9 @@ def test_any_position_outside_the_domain_is_refused(p):
 def test_any_distinct_positions_in_the_domain_are_accepted(ps):
     sc = Scenario(positions=tuple(ps), start_position=ps[0])
     assert sc.positions == tuple(ps)
+
+
+def test_every_field_has_command_line_help():
+    from workbench.scenario import FIELD_HELP
+
+    assert set(FIELD_HELP) == {f.name for f in dataclasses.fields(Scenario)}

@@ -12,17 +12,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from .scenario import Scenario, load_scenario, paper_scenario, scenario_from_dict
-
-
-def _field_help(name: str) -> str:
-    doc = Scenario.__doc__ or ""
-    lines = doc.splitlines()
-    for k, line in enumerate(lines):
-        head = line.strip().split(" : ")[0]
-        if name in [h.strip() for h in head.split(",")] and k + 1 < len(lines):
-            return lines[k + 1].strip()
-    return ""
+from .scenario import FIELD_HELP, Scenario, load_scenario, paper_scenario, scenario_from_dict
 
 
 def _parse_value(text: str, default):
@@ -41,6 +31,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m workbench",
         description="DMOC + modal MPC workbench: reproduce the paper's simulation study.",
+        epilog=(
+            "Every option of the main job, including one per scenario field, is listed by "
+            "'python -m workbench reproduce --help'. Example: python -m workbench reproduce "
+            "--out figures --eta 2.0 --positions 0.2,0.5,0.8 --start-position 0.2"
+        ),
     )
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser(
@@ -68,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
             f"--{f.name.replace('_', '-')}",
             dest=f"field_{f.name}",
             metavar=type(default).__name__.upper(),
-            help=f"{_field_help(f.name)} (paper: {shown})",
+            help=f"{FIELD_HELP[f.name]} (paper: {shown})",
         )
     return parser
 

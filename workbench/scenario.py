@@ -39,6 +39,44 @@ from .mmpc import (
 INITIAL_PROFILES = ("sine", "cosine", "gaussian")
 PLANTS = ("finite_element", "modal")
 
+#: One line of plain text per field, for the command line's ``--help``.
+FIELD_HELP = {
+    "kappa": "diffusivity kappa of the PDE (11), > 0",
+    "eta": "reaction rate eta of the PDE (11)",
+    "length": "length l of the bar, > 0",
+    "boundary": "boundary conditions: neumann (13) or dirichlet",
+    "n_modes": "modes in the controller's model (the paper's 15 eigenfunctions)",
+    "dt": "sample time h of the MPC and of DMOC",
+    "horizon": "MPC horizon N, >= 1",
+    "Q": "MPC weight on the squared L2 norm of the profile, >= 0",
+    "R": "MPC weight on u^2, > 0",
+    "u_bounds": "hard input bounds (29c): low,high",
+    "x_bounds": "point-state bounds (29d)-(29e) at the constraint point: low,high",
+    "constraint_point": "zeta_c of the point-state constraint, in [0, l]",
+    "slack_weight": "weight rho of the linear (exact) slack penalty, > 0",
+    "slack_quadratic_weight": "weight sigma of the quadratic slack penalty (26), >= 0",
+    "du_weight": "weight P on the input change in (25), >= 0",
+    "du_max": "limit on |u_i - u_(i-1)| in (26); inf for none",
+    "cost_modes": "all (full modal cost) or slow (the paper's (28))",
+    "positions": "prespecified actuator positions, distinct, in [0, l]: p1,p2,...",
+    "start_position": "where the arm starts; one of the positions",
+    "initial_profile": "shape of x(zeta, 0): sine, cosine or gaussian",
+    "initial_amplitude": "amplitude a of the initial profile",
+    "initial_wavenumber": "wavenumber k of a sine/cosine initial profile (k pi zeta / l), > 0",
+    "initial_center": "centre of a gaussian initial profile, in [0, l]",
+    "arm_mass": "arm inertia M, > 0",
+    "arm_damping": "arm damping C, >= 0",
+    "arm_stiffness": "arm spring constant K, >= 0",
+    "dmoc_steps": "steps N_d of a DMOC transfer, >= 2",
+    "alpha": "DMOC quadrature point alpha, in [0, 1]",
+    "transfer_weight": "weight w of J_dmoc in the decision (30), >= 0",
+    "decision_interval": "samples between decisions while the arm is at rest, >= 1",
+    "mpc_formulation": "condensed (solved directly, fast) or sparse",
+    "mpc_solver": "QP solver of the closed-loop MPC, e.g. DAQP or CLARABEL",
+    "plant": "high-fidelity plant: finite_element or modal",
+    "plant_resolution": "nodes of the finite-element plant, or modes of the modal plant",
+}
+
 #: Default weight of the transfer cost in (30); see :attr:`Scenario.transfer_weight`.
 DEFAULT_TRANSFER_WEIGHT = 1e-5
 
@@ -329,6 +367,7 @@ def load_scenario(path: str | Path) -> Scenario:
 __all__ = [
     "BOUNDARIES",
     "DEFAULT_TRANSFER_WEIGHT",
+    "FIELD_HELP",
     "INITIAL_PROFILES",
     "PLANTS",
     "Scenario",
