@@ -146,7 +146,9 @@ def closed_loop(
         modes[:, i], value[i], norm[i] = x, plant.point_value(s, zeta_c), plant.l2_norm(s)
         profile[i] = plant.profile(s, z)
         path = np.asarray(schedule(i, x, u_prev), dtype=float)
-        sol = mpc.solve(x, path, u_prev=u_prev, fast=fast)
+        # A schedule that has just solved this very problem (the policy's chosen candidate)
+        # hands its solution over as ``schedule.plan``.
+        sol = getattr(schedule, "plan", None) or mpc.solve(x, path, u_prev=u_prev, fast=fast)
         status.append(sol.status)
         if sol.ok:
             plan, plan_age = sol, 0

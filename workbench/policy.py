@@ -119,7 +119,9 @@ class SwitchingPolicy:
     """The actuator activation policy as a schedule for :func:`~workbench.closed_loop.closed_loop`.
 
     Call it with ``(step, modal_state, previous_input)``; it returns the actuator path over the MPC
-    horizon and records its :class:`Decision` objects in :attr:`decisions`.
+    horizon and records its :class:`Decision` objects in :attr:`decisions`. After a
+    decision, :attr:`plan` holds the chosen candidate's MPC solution, which is exactly
+    the problem the closed loop would solve next.
     """
 
     def __init__(
@@ -135,6 +137,8 @@ class SwitchingPolicy:
         self._target = self.position
         self._route_step = 0
         self._rest_steps = 0
+        #: The MPC solution of the current step, when a decision already computed it.
+        self.plan = None
 
     def _path(self, route: np.ndarray, k: int = 0) -> np.ndarray:
         """Actuator positions over the horizon along ``route`` from its sample ``k`` on."""
@@ -145,6 +149,7 @@ class SwitchingPolicy:
         return np.concatenate([rest, np.full(N - rest.size, route[-1])])
 
     def __call__(self, step: int, x: np.ndarray, u_prev: float) -> np.ndarray:
+        self.plan = None
         if self._route is not None:
             self._route_step += 1
             if self._route_step < self._route.size - 1:
@@ -157,18 +162,23 @@ class SwitchingPolicy:
         if self._route is not None:
             self._rest_steps = 0
             return self._path(self._route, 0)
+        return self._stay()
+
+    def _stay(self) -> np.ndarray:
+        """The actuator held still at its position over the whole horizon."""
         return np.full(self.mpc.horizon, self.position)
 
     def _decide(self, step: int, x: np.ndarray, u_prev: float) -> None:
         tab, w = self.table, self.scenario.transfer_weight
         j = tab.index(self.position)
-        candidates = []
+        candidates, plans = [], []
         for i, p in enumerate(tab.positions):
-            path = self._path(tab.trajectory[j][i])
+            path = self._stay() if i == j else self._path(tab.trajectory[j][i])
             sol = self.mpc.solve(x, path, u_prev=u_prev, fast=self.fast)
             dmoc = float(tab.cost[j, i])
             score = sol.cost + w * dmoc if sol.ok else np.inf
             candidates.append(Candidate(p, float(sol.cost), dmoc, float(score), sol.status))
+            plans.append(sol)
         scores = np.array([c.score for c in candidates])
         best = int(np.argmin(scores))
         if not scores[best] < scores[j]:  # ties, and an all-infeasible set, keep the arm still
@@ -177,6 +187,9 @@ class SwitchingPolicy:
         self.decisions.append(
             Decision(step, step * self.scenario.dt, self.position, tuple(candidates), choice)
         )
+        # The chosen candidate's plan is this step's MPC solution: the closed loop re-uses
+        # it (same state, same path, same previous input) instead of solving it again.
+        self.plan = plans[best]
         if best != j:
             self._route, self._route_step = tab.trajectory[j][best], 0
             self._target = choice
