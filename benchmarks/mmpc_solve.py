@@ -70,17 +70,9 @@ def ms(seconds: float) -> str:
 def closed_loop_states(model) -> np.ndarray:
     """The 250 modal states the paper's closed loop visits (fast path, DAQP)."""
     mpc = build(model, formulation="condensed", solver="DAQP")
-
-    class Fast:  # the closed loop calls mpc.solve(x, path, u_prev=...)
-        def __getattr__(self, name):
-            return getattr(mpc, name)
-
-        def solve(self, *a, **k):
-            return mpc.solve(*a, fast=True, **k)
-
-    pde = model.pde
-    plant = FiniteElementPlant(pde, dt=model.dt, n_nodes=401)
-    hist = simulate_fixed(Fast(), plant, lambda z: np.sin(np.pi * z), POSITION, steps=250)
+    plant = FiniteElementPlant(model.pde, dt=model.dt, n_nodes=401)
+    x0 = lambda z: np.sin(np.pi * z)  # noqa: E731
+    hist = simulate_fixed(mpc, plant, x0, POSITION, steps=250, fast=True)
     return hist.modes[:, :-1].T
 
 
