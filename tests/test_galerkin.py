@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 from scipy.linalg import expm
 
+import workbench as wb
 from workbench.galerkin import (
     ModalModel,
     ReactionDiffusion,
@@ -427,3 +428,17 @@ def test_validation_property(kappa, eta, length, q):
     else:
         with pytest.raises(ValueError, match="position"):
             model.input_vector(q)
+
+
+def test_an_actuator_on_a_node_is_exactly_blind():
+    """cos(π/2) is 6e-17 in floating point; the basis snaps it to 0 so (29f) fails
+    structurally at ζ = 0.5, not within a solver tolerance."""
+    m = wb.modal_model(wb.ReactionDiffusion(0.15, 1.6631), 15, 0.016)
+    B = m.input_vector(0.5)
+    assert B[1] == 0.0 and B[3] == 0.0 and B[0] == 1.0
+    assert np.all(B[::2] != 0.0)
+
+
+def test_an_overflowing_growth_rate_is_refused():
+    with pytest.raises(ValueError, match="overflow"):
+        wb.modal_model(wb.ReactionDiffusion(0.15, 1e5), 15, 0.016)

@@ -8,6 +8,7 @@ import pytest
 import workbench as wb
 from workbench.policy import Study, simulate, transfer_table
 from workbench.reference.arm import min_energy_cost
+from workbench.reference.mpc import batch_lq_gain
 
 STEPS = 250  # the paper's 4 time units at h = 0.016
 
@@ -39,27 +40,85 @@ def test_transfer_table_matches_the_continuous_optimum():
         assert tab.cost[j, j] == pytest.approx(hold, rel=1e-2)
 
 
-def test_every_decision_is_the_argmin_of_its_feasible_candidates(paper):
+def test_first_decision_rescored_by_a_second_method(paper):
+    """Re-score every candidate of the first decision independently: the MPC with the
+    sparse formulation and Clarabel (the run uses the condensed QP and DAQP) along paths
+    rebuilt here from the DMOC table, and J_dmoc from the continuous Gramian optimum."""
+    sc, study, hist = paper
+    d = hist.decisions[0]
+    N, Nd = sc.horizon, sc.dmoc_steps
+    sparse = wb.build_mmpc(
+        study.model, N, sc.Q, sc.R, sc.u_bounds, sc.x_bounds, sc.constraint_point,
+        slack_weight=sc.slack_weight, slack_quadratic_weight=sc.slack_quadratic_weight,
+        formulation="sparse", solver="CLARABEL",
+    )  # fmt: skip
+    arm = wb.Arm(mass=sc.arm_mass, damping=sc.arm_damping, stiffness=sc.arm_stiffness)
+    j = sc.positions.index(d.current)
+    scores = []
+    for i, c in enumerate(d.candidates):
+        if i == j:
+            path = np.full(N, d.current)
+        else:
+            q = study.table.trajectory[j][i]
+            path = np.concatenate([q[:Nd], np.full(N - Nd, c.position)])
+        sol = sparse.solve(hist.modes[:, 0], path)
+        assert sol.ok == c.feasible
+        exact = min_energy_cost(arm, d.current, 0.0, c.position, 0.0, sc.transfer_time)
+        assert c.dmoc_cost == pytest.approx(exact, rel=5e-3)
+        if c.feasible:
+            assert c.mpc_cost == pytest.approx(sol.cost, rel=1e-5)
+        scores.append(sol.cost + sc.transfer_weight * exact if sol.ok else np.inf)
+    assert d.choice == sc.positions[int(np.argmin(scores))]
+
+
+def test_every_decision_chooses_a_feasible_minimum(paper):
     sc, _, hist = paper
     assert hist.decisions, "the policy must record its decisions"
     for d in hist.decisions:
         assert [c.position for c in d.candidates] == list(sc.positions)
         chosen = next(c for c in d.candidates if c.position == d.choice)
         assert chosen.feasible
-        for c in d.candidates:
-            expected = c.mpc_cost + sc.transfer_weight * c.dmoc_cost if c.feasible else np.inf
-            assert c.score == pytest.approx(expected)
-            assert chosen.score <= c.score
+        assert all(chosen.score <= c.score for c in d.candidates)
 
 
-def test_switching_loop_stabilizes_and_respects_the_input_bound(paper):
-    sc, _, hist = paper
-    assert hist.u.shape == (STEPS,) and hist.position.shape == (STEPS,)
+def test_the_plant_follows_the_committed_transfer(paper):
+    """The actuator applied at each step is the DMOC node the MPC assumed for it: q_0 …
+    q_{N_d-1} during the transfer, then the target from the arrival step on."""
+    sc, study, hist = paper
+    moves = [d for d in hist.decisions if d.moves]
+    assert moves, "from the paper's start the policy moves the arm"
+    d = moves[0]
+    j, i = sc.positions.index(d.current), sc.positions.index(d.choice)
+    q = study.table.trajectory[j][i]
+    s, Nd = d.step, sc.dmoc_steps
+    np.testing.assert_allclose(hist.position[s : s + Nd], q[:Nd], atol=1e-12)
+    arrival = s + Nd
+    nxt = next((e.step for e in hist.decisions if e.moves and e.step > s), STEPS)
+    np.testing.assert_array_equal(hist.position[arrival:nxt], d.choice)
+    # and no decision is taken while the arm is in transit
+    assert not [e for e in hist.decisions if s < e.step < arrival]
+
+
+def test_switching_loop_stabilizes_within_a_derived_bound(paper):
+    """After the arm has arrived and the constraints have released, the MPC is the linear
+    law u = K x of the unconstrained batch least-squares plan (numpy, workbench.reference),
+    so ‖x(T)‖ <= 1.1 ‖(Ã + B̃K)^(T - t_a)‖ ‖x(t_a)‖, the 10 % allowing for the modes the
+    model leaves out (as in tests/test_mmpc_closed_loop.py)."""
+    sc, study, hist = paper
+    model, p = study.model, hist.position[-1]
+    Bd = model.B(np.full(sc.horizon, p))
+    L = batch_lq_gain(model.A, Bd, sc.Q, sc.R, model.n_unstable, tail_steps=1500)
+    linear = L[0] @ hist.modes[:, :-1]
+    moving = np.flatnonzero(hist.position != p)
+    start = int(moving[-1]) + 1 if moving.size else 0
+    off = np.flatnonzero(np.abs(hist.u - linear)[start:] > 1e-5 * 9.0)
+    ta = start + (int(off[-1]) + 1 if off.size else 0)
+    assert ta < STEPS // 2, "the loop must settle into the linear law"
+    A_cl = np.diag(model.A) + np.outer(model.B(p), L[0])
+    gain = np.linalg.norm(np.linalg.matrix_power(A_cl, STEPS - ta), 2)
+    bound = 1.1 * gain * np.linalg.norm(hist.modes[:, ta])
+    assert hist.l2_norm[-1] < bound < 1e-2 * hist.l2_norm[0]
     assert np.all(np.abs(hist.u) <= 9.0 + 1e-7)
-    # ‖x(0)‖ = 1/√2 and the slowest closed-loop mode decays at least as fast as the
-    # slowest open-loop stable mode, λ_2 ≈ -4.26: e^{-4.26·4} ≈ 4e-8. Allow a generous
-    # factor for the transients of the transfer and the input saturation.
-    assert hist.l2_norm[-1] < 1e-3 * hist.l2_norm[0]
 
 
 def test_the_arm_moves_when_moving_clearly_pays():
@@ -136,3 +195,14 @@ def test_weight_sweep_agrees_with_rerunning_the_policy(study_summary):
         assert rerun.decisions[0].choice == row["choice"]
     choices = {r["choice"] for r in summary["first_decision_by_weight"]}
     assert len(choices) > 1, "the decision must depend on the transfer weight"
+
+
+def test_decision_interval_spaces_the_decisions():
+    sc = dataclasses.replace(
+        wb.paper_scenario(), decision_interval=5, start_position=0.5, initial_profile="cosine"
+    )
+    hist = simulate(sc, 40, "switching")
+    steps = [d.step for d in hist.decisions]
+    assert steps[0] == 0
+    for a, b in zip(steps, steps[1:], strict=False):
+        assert b - a >= 5

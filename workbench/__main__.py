@@ -116,10 +116,10 @@ def main(argv: list[str] | None = None) -> int:
         sc = scenario_from_args(args)
     except ValueError as err:
         parser.error(str(err))
-    if args.save_scenario:
-        sc.save(args.save_scenario)
     if args.steps < 1:
         parser.error("--steps must be >= 1")
+    if args.save_scenario:
+        sc.save(args.save_scenario)
     written = reproduce(sc, args.out, args.steps, progress=not args.no_progress)
     for path in written:
         print(path)

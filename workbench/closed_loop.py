@@ -37,7 +37,9 @@ from . import _validate as check
 from .errors import SolveError
 
 #: A schedule maps (step i, modal state x, previous input) to the actuator positions
-#: over the horizon.
+#: over the horizon. A schedule that has already solved this step's MPC for exactly the
+#: path it returns (the policy, for its chosen candidate) may hand the solution over in
+#: an attribute ``plan``; it must set ``plan = None`` otherwise.
 Schedule = Callable[[int, np.ndarray, float], np.ndarray]
 
 
@@ -126,6 +128,9 @@ def closed_loop(
     if abs(plant.dt - model.dt) > 1e-12 * model.dt:
         raise ValueError(f"plant.dt ({plant.dt}) must equal the model's dt ({model.dt})")
     zeta_c = mpc.constraint_point
+    if zeta_c is None:
+        raise ValueError("mpc must have a constraint_point: the loop records x(zeta_c)")
+    n_grid = check.integer_at_least("n_grid", n_grid, 2)
     Q, R = mpc.Q, mpc.R
     n = model.n_modes
 
@@ -146,9 +151,9 @@ def closed_loop(
         modes[:, i], value[i], norm[i] = x, plant.point_value(s, zeta_c), plant.l2_norm(s)
         profile[i] = plant.profile(s, z)
         path = np.asarray(schedule(i, x, u_prev), dtype=float)
-        # A schedule that has just solved this very problem (the policy's chosen candidate)
-        # hands its solution over as ``schedule.plan``.
-        sol = getattr(schedule, "plan", None) or mpc.solve(x, path, u_prev=u_prev, fast=fast)
+        sol = getattr(schedule, "plan", None)  # see Schedule
+        if sol is None:
+            sol = mpc.solve(x, path, u_prev=u_prev, fast=fast)
         status.append(sol.status)
         if sol.ok:
             plan, plan_age = sol, 0

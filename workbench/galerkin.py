@@ -60,6 +60,10 @@ import numpy as np
 from . import _validate as check
 
 BOUNDARIES = ("neumann", "dirichlet")
+#: |φ_n(z)| below this fraction of its amplitude is round-off at a node and is set to 0.
+NODE_TOLERANCE = 1e-13
+#: Largest λ_n h for which e^{λ_n h} is safely representable (exp overflows near 709).
+MAX_EXPONENT = 700.0
 ACTUATOR_SHAPES = ("point", "box", "bump")
 
 
@@ -123,15 +127,22 @@ class ReactionDiffusion:
             \phi_n(z) = \sqrt{2/l}\,\cos(n\pi z/l) \;(\phi_0 = 1/\sqrt{l})
             \quad\text{or}\quad \phi_n(z) = \sqrt{2/l}\,\sin(n\pi z/l).
 
-        ``z`` must lie in :math:`[0, l]`.
+        ``z`` must lie in :math:`[0, l]`. Values within round-off of zero (a point on a
+        node of :math:`\phi_n`, such as :math:`\cos(\pi/2)` evaluating to 6e-17) are set
+        to exactly 0, so that an actuator on a node is exactly blind to that mode
+        (Remark 1) and the terminal equality (29f) fails structurally, not within a
+        solver's tolerance.
         """
         z = np.atleast_1d(self.check_position("z", z))
         n = self.wavenumbers(n_modes)
         arg = np.outer(z, n * np.pi / self.length)
         scale = np.sqrt(2.0 / self.length)
         if self.boundary == "dirichlet":
-            return scale * np.sin(arg)
+            phi = scale * np.sin(arg)
+            phi[np.abs(phi) < NODE_TOLERANCE * scale] = 0.0
+            return phi
         phi = scale * np.cos(arg)
+        phi[np.abs(phi) < NODE_TOLERANCE * scale] = 0.0
         phi[:, n == 0] = 1.0 / np.sqrt(self.length)
         return phi
 
@@ -222,6 +233,13 @@ class ModalModel:
             raise ValueError(f"pde must be a ReactionDiffusion, got {type(self.pde).__name__}")
         check.integer_at_least("n_modes", self.n_modes, 1)
         check.positive("dt", self.dt)
+        growth = float(np.max(self.pde.eigenvalues(self.n_modes))) * self.dt
+        if growth > MAX_EXPONENT:  # (fast stable modes only underflow to e^{λh} = 0: fine)
+            raise ValueError(
+                f"dt = {self.dt:g} with eta = {self.pde.eta:g} gives lambda_0 dt = "
+                f"{growth:.3g} > {MAX_EXPONENT:g}, where exp(lambda dt) overflows; "
+                "lower dt or eta"
+            )
         if not isinstance(self.actuator, str) or self.actuator not in ACTUATOR_SHAPES:
             raise ValueError(f"actuator must be one of {ACTUATOR_SHAPES}, got {self.actuator!r}")
         if self.actuator == "point":

@@ -24,6 +24,12 @@ at :math:`p^*` (step 4).
 The weight :math:`w` (:attr:`~workbench.scenario.Scenario.transfer_weight`) is needed
 because the paper adds the two costs as they are, and they have different units: the
 MPC cost is in (state² + input²) units, the DMOC cost in force²·time.
+
+:math:`J_{mmpc}` is the optimal value of the MPC, slack penalty included. Where a
+candidate needs slack, the exact penalty :math:`\rho \sum \epsilon` dominates its
+score (staying at 0.1 from the paper's start scores 7.6e5, 7.5e5 of it penalty), so
+such decisions depend on :math:`\rho`: the policy then prefers the candidates that
+keep the point constraint, which is what the penalty is for.
 """
 
 from __future__ import annotations
@@ -109,7 +115,8 @@ def transfer_table(scenario: Scenario) -> TransferTable:
         for i in range(m):
             # i == j too: holding the arm against its spring at p_j is not free.
             sol = tr.solve(start=p[j], end=p[i])
-            row.append(np.asarray(sol.q, dtype=float))
+            # The solver meets q_0 and q_N to round-off; keep the path inside the domain.
+            row.append(np.clip(np.asarray(sol.q, dtype=float), 0.0, sc.length))
             cost[j, i] = sol.cost
         traj.append(row)
     return TransferTable(p, tuple(tuple(r) for r in traj), cost)

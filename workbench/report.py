@@ -62,7 +62,7 @@ def summarize(hist: History, scenario: Scenario) -> dict:
         "final_l2_norm": float(hist.l2_norm[-1]),
         "decisions": len(hist.decisions),
         "moves": moves,
-        "infeasible_steps": int(sum(s != "optimal" for s in hist.status)),
+        "non_optimal_steps": int(sum(s != "optimal" for s in hist.status)),
     }
 
 
@@ -153,7 +153,7 @@ def _markdown(summary: dict) -> str:
         f"{summary['steps']} samples ({summary['time']:g} time units). Cost is "
         "Σ Q‖x‖²_L2 + R u² on the high-fidelity plant's state.",
         "",
-        "| run | cost | max abs u | worst violation | final L2 norm | infeasible steps | moves |",
+        "| run | cost | max abs u | worst violation | final L2 norm | non-optimal MPC | moves |",
         "|---|---:|---:|---:|---:|---:|---|",
     ]
     for name, r in summary["runs"].items():
@@ -161,7 +161,7 @@ def _markdown(summary: dict) -> str:
         lines.append(
             f"| {name} | {r['cost']:.6g} | {r['max_abs_input']:.4g} | "
             f"{r['worst_violation']:.3g} | {r['final_l2_norm']:.3g} | "
-            f"{r['infeasible_steps']} | {moves or '—'} |"
+            f"{r['non_optimal_steps']} | {moves or '—'} |"
         )
     lines += ["", summary["verdict"], ""]
     sweep = summary.get("first_decision_by_weight") or []

@@ -137,6 +137,12 @@ class Scenario:
     transfer_weight : float
         Weight w of :math:`J_{dmoc}` in the decision (30),
         :math:`p^* = \arg\min_i J_{mmpc}(p_i) + w\,J_{dmoc}(p_j \to p_i)`.
+        The default 1e-5: a neighbour transfer of the Fig. 2 arm (0.2 in 0.4 time units)
+        costs :math:`J_{dmoc}` = 3.75e6 and the longest (0.8) 6.0e7, so
+        :math:`w J_{dmoc}` is 37.5 to 600, against a best MPC cost of about 780 at the
+        paper's first decision. A move must then save about 5 % (short) to 80 % (long)
+        of the predicted regulation cost to be worth making. The summary of the main
+        job shows where the first decision goes for w from 0 to 1e-2.
     decision_interval : int
         Samples between decisions while the arm is at rest (1: decide at every sample).
     mpc_formulation : {"condensed", "sparse"}
@@ -203,10 +209,13 @@ class Scenario:
         check.bounds("u_bounds", self.u_bounds, allow_none=False)
         check.bounds("x_bounds", self.x_bounds, allow_none=False)
         check.in_interval("constraint_point", self.constraint_point, 0.0, self.length)
-        check.positive("slack_weight", self.slack_weight)
+        if not (isinstance(self.slack_weight, int | float) and self.slack_weight > 0):
+            raise ValueError(
+                f"slack_weight must be > 0 (inf for a hard constraint), got {self.slack_weight!r}"
+            )
         check.nonnegative("slack_quadratic_weight", self.slack_quadratic_weight)
         check.nonnegative("du_weight", self.du_weight)
-        if not (self.du_max > 0):
+        if not (isinstance(self.du_max, int | float) and self.du_max > 0):
             raise ValueError(f"du_max must be > 0 (inf for no limit), got {self.du_max!r}")
         if self.cost_modes not in ("all", "slow"):
             raise ValueError(f"cost_modes must be 'all' or 'slow', got {self.cost_modes!r}")
@@ -229,7 +238,7 @@ class Scenario:
             raise ValueError(
                 f"mpc_formulation must be one of {FORMULATIONS}, got {self.mpc_formulation!r}"
             )
-        if self.mpc_solver not in QP_SOLVERS:
+        if not isinstance(self.mpc_solver, str) or self.mpc_solver.upper() not in QP_SOLVERS:
             raise ValueError(f"mpc_solver must be one of {QP_SOLVERS}, got {self.mpc_solver!r}")
         if self.plant not in PLANTS:
             raise ValueError(f"plant must be one of {PLANTS}, got {self.plant!r}")
