@@ -414,3 +414,20 @@ def test_quadratic_slack_penalty_alone_is_not_exact(model, x_sin):
     x0 = 0.8 * x_sin  # hard-feasible, the lower bound binds
     sol = paper_mpc(model, slack_weight=1e-9, slack_quadratic_weight=Q).solve(x0, 0.1)
     assert sol.ok and sol.slack.max() > 1e-3
+
+
+def test_direct_path_checks_the_solvers_answer():
+    """The fast path accepts a solver's point only if it meets the condensed QP's
+    constraints; a point pushed past an input bound is refused."""
+    from workbench.mmpc import DIRECT_FEASIBILITY_TOLERANCE, _violation
+
+    pde = ReactionDiffusion(kappa=0.15, eta=1.6631)
+    model = modal_model(pde, n_modes=15, dt=0.016)
+    mpc = build_mmpc(model, 50, 100.0, 0.01, (-9, 9), (-1, 2), 0.41, formulation="condensed")
+    x0 = model.project(lambda z: np.sin(np.pi * z))
+    sol = mpc.solve(x0, 0.1)
+    qp = mpc.condensed_qp(x0, 0.1)
+    z = np.concatenate([sol.u, sol.slack])
+    assert _violation(qp, z) < DIRECT_FEASIBILITY_TOLERANCE
+    z[0] = 9.5
+    assert _violation(qp, z) == pytest.approx(0.5)

@@ -84,11 +84,29 @@ CANON_BACKEND = getattr(cp.settings, "COO_CANON_BACKEND", None)
 #: calls proxsuite's ``update()`` with arguments proxsuite 0.8 rejects, so start cold.
 _SOLVE_KW = {"PROXQP": {"warm_start": False}}
 
+#: Largest constraint violation (relative to the data's scale) accepted from the direct
+#: solver path before it defers to CVXPY, see ``MMPCProblem.solve(fast=True)``.
+DIRECT_FEASIBILITY_TOLERANCE = 1e-6
+
 #: Number of actuator paths whose condensed data are kept (see ``_condensed_data``).
 CONDENSED_CACHE_SIZE = 32
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 INFEASIBLE_STATUSES = (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+
+
+def _violation(qp, z: np.ndarray) -> float:
+    """Largest violation of the condensed QP's constraints at ``z``, relative to scale."""
+    worst = 0.0
+    if qp.G is not None and len(qp.G):
+        r = qp.G @ z - qp.h
+        worst = max(worst, float(np.max(r)) / (1.0 + float(np.max(np.abs(qp.h)))))
+    if qp.A is not None and len(qp.A):
+        r = qp.A @ z - qp.b
+        worst = max(worst, float(np.max(np.abs(r))) / (1.0 + float(np.max(np.abs(qp.b)))))
+    lo = np.where(np.isfinite(qp.lb), qp.lb - z, 0.0)
+    hi = np.where(np.isfinite(qp.ub), z - qp.ub, 0.0)
+    return max(worst, float(np.max(lo)), float(np.max(hi)), 0.0)
 
 
 # -- the solution ---------------------------------------------------------------------------
@@ -567,6 +585,8 @@ class MMPCProblem:
             return None
         if not found.found or found.x is None or not np.all(np.isfinite(found.x)):
             return None
+        if _violation(qp, found.x) > DIRECT_FEASIBILITY_TOLERANCE:
+            return None  # an inaccurate answer: let the CVXPY path report it properly
         z, N = found.x, self.horizon
         slack = np.maximum(z[N:], 0.0) if z.size > N else np.zeros(N)
         solver_time = float(getattr(found, "solve_time", math.nan) or math.nan)
