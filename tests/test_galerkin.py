@@ -394,7 +394,7 @@ def test_positions_outside_the_domain_are_rejected(q):
         model.B(q)
     with pytest.raises(ValueError, match="zeta"):
         model.point_functional(q)
-    with pytest.raises(ValueError, match="z"):
+    with pytest.raises(ValueError, match=r"^z must"):
         model.basis(q)
 
 

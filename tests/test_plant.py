@@ -429,9 +429,9 @@ def test_bad_call_arguments_raise_value_errors_naming_them(make):
         plant.point_value(s, 2.0)
     with pytest.raises(ValueError, match="n_modes"):
         plant.modal_coordinates(s, 0)
-    with pytest.raises(ValueError, match="f"):
+    with pytest.raises(ValueError, match="f must be a callable"):
         plant.initial_state(np.zeros(3))
-    with pytest.raises(ValueError, match="z"):
+    with pytest.raises(ValueError, match=r"^z must"):
         plant.profile(s, [-1.0])
 
 

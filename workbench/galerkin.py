@@ -394,11 +394,11 @@ class ModalModel:
         fixed).
         """
         u = np.atleast_1d(np.asarray(u, dtype=float))
-        if u.ndim != 1:
-            raise ValueError(f"u must be a 1-D sequence of inputs, got shape {u.shape}")
+        if u.ndim != 1 or not np.all(np.isfinite(u)):
+            raise ValueError(f"u must be a 1-D sequence of finite inputs, got shape {u.shape}")
         x0 = np.asarray(x0, dtype=float)
-        if x0.shape != (self.n_modes,):
-            raise ValueError(f"x0 must have shape ({self.n_modes},), got {x0.shape}")
+        if x0.shape != (self.n_modes,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"x0 must be {self.n_modes} finite values, got shape {x0.shape}")
         positions = np.asarray(positions, dtype=float)
         if positions.ndim > 0 and positions.shape != u.shape:
             raise ValueError(
