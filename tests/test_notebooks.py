@@ -12,6 +12,8 @@ Run times are printed (``pytest -s``); speed goals live in ``benchmarks/``, not 
 from __future__ import annotations
 
 import ast
+import json
+import re
 import subprocess
 import sys
 import time
@@ -139,9 +141,8 @@ def test_notebook_runs_headless(path):
     )
 
 
-def test_nbconvert_execute_and_html_export(tmp_path):
-    """``jupyter nbconvert --execute`` through the ``python3`` kernelspec, then HTML."""
-    src = NOTEBOOK_DIR / "01_dmoc.ipynb"
+def _nbconvert_html(src: Path, out: Path, *options: str) -> str:
+    """``jupyter nbconvert --to html --execute`` on ``src``; the HTML it wrote."""
     run = subprocess.run(
         [
             sys.executable,
@@ -151,8 +152,9 @@ def test_nbconvert_execute_and_html_export(tmp_path):
             "html",
             "--execute",
             f"--ExecutePreprocessor.timeout={CELL_TIMEOUT}",
+            *options,
             "--output-dir",
-            str(tmp_path),
+            str(out),
             str(src),
         ],
         cwd=NOTEBOOK_DIR,
@@ -161,6 +163,68 @@ def test_nbconvert_execute_and_html_export(tmp_path):
         timeout=10 * CELL_TIMEOUT,
     )
     assert run.returncode == 0, run.stderr[-3000:]
-    html = (tmp_path / "01_dmoc.html").read_text(encoding="utf-8")
-    assert html.count("data:image/png;base64") >= 2, "the HTML export shows no figures"
+    html = (out / f"{src.stem}.html").read_text(encoding="utf-8")
     assert "Traceback" not in html
+    return html
+
+
+def _html_code_cells(html: str) -> list[str]:
+    """The HTML of each code cell (input and output area), in order."""
+    return re.split(r'<div[^>]*class="jp-Cell jp-CodeCell', html)[1:]
+
+
+def _output_pngs(cell_html: str) -> int:
+    """Inline PNG images inside the cell's output area (not the page's CSS)."""
+    area = cell_html.split('class="jp-OutputArea jp-Cell-outputArea"', 1)
+    return len(re.findall(r'<img[^>]*src="data:image/png;base64,iVBORw0KGgo', area[-1]))
+
+
+def _widget_pngs(html: str, model_id: str) -> int:
+    """PNG images held by the Image models under a widget view in the embedded state."""
+    m = re.search(
+        r'<script type="application/vnd.jupyter.widget-state\+json">(.*?)</script>', html, re.S
+    )
+    assert m, "the export embeds no widget state"
+    state = json.loads(m.group(1))["state"]
+    count, todo = 0, [model_id]
+    while todo:
+        model = state[todo.pop()]
+        if model["model_name"] == "ImageModel":
+            count += any(b["data"].startswith("iVBORw0KGgo") for b in model.get("buffers", []))
+        children = model["state"].get("children", [])
+        todo += [c.removeprefix("IPY_MODEL_") for c in children]
+    return count
+
+
+def test_nbconvert_execute_and_html_export(tmp_path):
+    """``jupyter nbconvert --execute`` through the ``python3`` kernelspec, then HTML.
+
+    The default export, as a user runs it, stores the widget state: the Explore cell
+    (the last code cell, the DMOC panel) is a widget view, and its figure must be a PNG
+    Image model in the embedded state under that view. With
+    ``--ExecutePreprocessor.store_widget_state=False`` the export falls back to the
+    panel's static ``image/png``: an ``<img>`` in that cell's output area. Both look
+    inside cell output areas, since the page's CSS carries a ``data:image/png`` URL too.
+    """
+    src = NOTEBOOK_DIR / "01_dmoc.ipynb"
+    html = _nbconvert_html(src, tmp_path / "widgets")
+    cells = _html_code_cells(html)
+    assert "dmoc_panel" in cells[-1], "the last code cell should be the Explore panel"
+    assert sum(_output_pngs(c) for c in cells[:-1]) >= 2, "the export shows no figures"
+    view = re.search(
+        r'<script type="application/vnd.jupyter.widget-view\+json">\s*(\{.*?\})\s*</script>',
+        cells[-1],
+        re.S,
+    )
+    assert view, "the Explore cell exports no widget view"
+    assert _widget_pngs(html, json.loads(view.group(1))["model_id"]) >= 1, (
+        "the Explore panel's widget holds no figure"
+    )
+
+    html = _nbconvert_html(
+        src, tmp_path / "static", "--ExecutePreprocessor.store_widget_state=False"
+    )
+    cells = _html_code_cells(html)
+    assert "dmoc_panel" in cells[-1]
+    assert "widget-view+json" not in html
+    assert _output_pngs(cells[-1]) == 1, "the Explore cell exports no static figure"

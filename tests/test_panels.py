@@ -128,6 +128,60 @@ def test_widening_the_input_bounds_cannot_raise_the_cost():
     assert p.numbers["max |u|"] <= 6.0 + 1e-6
 
 
+def test_widening_the_point_bounds_cannot_raise_the_cost():
+    r"""Wider bounds on x(ζc) (29d)–(29e) cannot raise the soft-constrained optimum.
+
+    For a fixed plan (u, x) the cheapest admissible slack is
+    ε_i = max(0, S x_i − x_max, x_min − S x_i), which cannot grow when [x_min, x_max]
+    widens; the penalty ρΣε + σΣε² increases with every ε_i ≥ 0. So every plan's objective
+    is nonincreasing in the width, and so is the minimum. At q = 0.1 the plan buys slack
+    at x_min = −1: moving both bounds out by 0.5 lowers that same plan's largest slack by
+    min(ε_max, 0.5) at least, so the optimum falls by at least ρ·min(ε_max, 0.5).
+    """
+    p = panels.mpc_panel()
+    bounds = [(-0.5, 1.5), (-1.0, 2.0), (-1.5, 2.5), (-3.0, 4.0)]
+    costs = [_cost(p, x_bounds=b) for b in bounds]
+    for a, b in zip(costs, costs[1:], strict=False):
+        assert b <= a * (1 + 1e-6), costs
+    p.set(x_bounds=(-1.0, 2.0))
+    eps = p.numbers["max slack"]
+    assert eps > 0.1
+    rho = wb.paper_scenario().slack_weight
+    assert costs[1] - costs[2] >= rho * min(eps, 0.5) * (1 - 1e-6), costs
+
+
+def test_a_longer_horizon_cannot_raise_the_dual_mode_cost():
+    r"""J(N + k) ≤ J(N) when the optimal N-plan's free tail keeps x(ζc) within bounds.
+
+    Extend the optimal N-plan by k zero inputs. The unstable modes stay zero,
+    x_s(N + j) = Ã_s^j x_s(N) = 0, so (29f) holds at N + k; u = 0 lies within the input
+    bounds; Δu_N = −u_{N−1} is the same row as before and the later Δu are zero. The
+    stable modes run freely, and their stage costs over the k extra steps plus the
+    Lyapunov tail Q x^T P_f x at N + k equal the tail at N (P_f = diag(1/(1 − a_n²)) is the
+    sum of the free response). If the free response also keeps x(ζc) = S x within the
+    bounds for those k steps, checked below, no new slack is needed: the extended plan
+    is feasible for horizon N + k at the same cost, so the optimum cannot be higher. At
+    q = 0.9 the premise holds (at 0.1 the free tail dips below −1, so no claim is made).
+    """
+    sc = wb.paper_scenario()
+    model = wb.modal_model(sc.pde, sc.n_modes, sc.dt)
+    S = model.point_functional(sc.constraint_point)
+    p = panels.mpc_panel(position=0.9)
+    horizons = (40, 50, 60, 80)
+    costs, tails = [], []
+    for N in horizons:
+        costs.append(_cost(p, horizon=N))
+        x_N = p.result.x[:, -1]
+        assert np.max(np.abs(x_N[model.slow])) < 1e-9  # (29f)
+        tails.append(x_N)
+    for N, M, x_N in zip(horizons, horizons[1:], tails, strict=False):
+        free = model.A[:, None] ** np.arange(1, M - N + 1) * x_N[:, None]  # u = 0 after N
+        lo, hi = sc.x_bounds
+        assert np.all((S @ free >= lo) & (S @ free <= hi)), f"premise fails from N = {N}"
+    for a, b in zip(costs, costs[1:], strict=False):
+        assert b <= a * (1 + 1e-6), costs
+
+
 @pytest.mark.parametrize("name, values", [("R", (1e-3, 1e-2, 1e-1)), ("Q", (10.0, 100.0, 1e3))])
 def test_a_larger_weight_cannot_lower_the_cost(name, values):
     """The objective is nondecreasing in Q and in R for every plan, so is its minimum."""
@@ -187,6 +241,30 @@ def test_dmoc_panel_agrees_with_the_gramian():
     assert abs(p.numbers["relative difference"]) < 5e-3
     exact = min_energy_cost(wb.Arm.scaled(10), 0.1, 0.0, 0.3, 0.0, 0.4)
     assert p.numbers["J_continuous"] == pytest.approx(exact)
+
+
+def test_midpoint_dmoc_is_closer_to_the_gramian_on_a_stiff_damped_arm():
+    r"""α = ½ beats α = 0 and α = 1 on a stiff, heavily damped arm, at second order.
+
+    α = ½ is the midpoint rule: it is symmetric in the step, so the error of J_dmoc
+    against the continuous optimum J* = ½ dᵀW_T⁻¹d is O(h²). The end-point rules α ∈ {0, 1}
+    evaluate the damping force −C v_k and the forcing at one end of each step; that leaves
+    an O(h) error term that grows with C/M (and with the end velocities, which the panel
+    keeps at zero: rest to rest). On M = 1, K = 1000, C = 50 (C/M = 50, ωT ≈ 13) the term
+    is large: α = ½ must be the closest of the three, and halving h must divide its error
+    by about 4 and the α = 0 error by only about 2. The Fig. 2 arm (C/M = 1e-5) would not
+    show it (notebook 01).
+    """
+    arm = wb.Arm(mass=1.0, damping=50.0, stiffness=1000.0)
+    errors = {}
+    for dt, steps in ((0.004, 100), (0.002, 200)):  # the same T = 0.4
+        p = panels.dmoc_panel(arm, dt=dt, steps=steps)
+        for alpha in (0.0, 0.5, 1.0):
+            p.set(alpha=alpha)
+            errors[alpha, dt] = abs(p.numbers["relative difference"])
+        assert errors[0.5, dt] < 0.1 * min(errors[0.0, dt], errors[1.0, dt]), errors
+    assert 3.0 < errors[0.5, 0.004] / errors[0.5, 0.002] < 5.0, errors
+    assert 1.5 < errors[0.0, 0.004] / errors[0.0, 0.002] < 2.7, errors
 
 
 # -- 02: Galerkin ----------------------------------------------------------------------------
@@ -272,13 +350,27 @@ def test_closed_loop_panel_runs_on_its_button_only():
     assert p.numbers["closed-loop cost"] > cost  # 10 more nonnegative stage costs
 
 
-def test_study_panel_reuses_a_given_result():
+def test_study_panel_shows_a_given_result_and_runs_afresh_on_its_button():
+    """The reuse mechanics, not a numerical check: a given result is shown as computed,
+    and the button runs a new study instead of returning it again.
+
+    The one relation checked on numbers follows from the cost: the closed-loop cost is a
+    sum of nonnegative stage costs, and the first 10 samples of a 20-sample run are the
+    10-sample run, so 10 more samples cannot lower any run's cost.
+    """
     sc = wb.paper_scenario()
     result = run_study(sc, steps=10)
     p = panels.study_panel(sc, steps=10, result=result)
-    assert p.result[0] is result
-    assert p.numbers["switching"] == pytest.approx(result.switching.cost)
+    assert p.updates == 1 and p.result[0] is result  # shown, not recomputed
+    assert p.numbers["switching"] == result.switching.cost
     assert len(p.images.children) == 5
-    p.button.click()  # a fresh run of the same, deterministic study
-    assert p.result[0] is not result
-    assert p.numbers["switching"] == pytest.approx(result.switching.cost, rel=1e-9)
+    p.controls["steps"].value = 20
+    p.button.click()
+    fresh, _ = p.result
+    assert fresh is not result and p.error is None
+    assert fresh.switching.u.shape == (20,)
+    assert p.numbers["switching"] == fresh.switching.cost
+    pairs = [(fresh.switching, result.switching)]
+    pairs += [(fresh.fixed[q], result.fixed[q]) for q in sc.positions]
+    for longer, shorter in pairs:
+        assert longer.cost >= shorter.cost * (1 - 1e-9), (longer.cost, shorter.cost)
