@@ -30,7 +30,14 @@ Readings of the paper used here (see ``DESIGN.md``, readings 6–8):
   above the largest multiplier of the hard constraint the slack is zero whenever the
   hard problem is feasible (an exact penalty), and positive only when it must be. The
   quadratic weight :math:`\sigma` is kept small (100): a large one would make the
-  problem stiff in :math:`\epsilon` and cost accuracy in :math:`u`.
+  problem stiff in :math:`\epsilon` and cost accuracy in :math:`u`. (Seen in notebook
+  03: with :math:`\sigma = 10^6` Clarabel's default regularization returns a slack off by
+  30 %; ``solver_opts={"static_regularization_constant": 1e-12}`` repairs it.)
+* **What the horizon does not constrain.** The point constraint covers the predicted
+  steps up to N only. After N the dual-mode tail runs with :math:`u = 0`, and its free
+  response may still cross the bounds (from the paper's start at 0.1 it dips below
+  :math:`-1`). So a longer horizon can *raise* the optimal cost: it adds constrained
+  steps that the shorter plan left free.
 """
 
 from __future__ import annotations
