@@ -419,7 +419,8 @@ def test_quadratic_slack_penalty_alone_is_not_exact(model, x_sin):
 def test_direct_path_checks_the_solvers_answer():
     """The fast path accepts a solver's point only if it meets the condensed QP's
     constraints; a point pushed past an input bound is refused."""
-    from workbench.mmpc import DIRECT_FEASIBILITY_TOLERANCE, _violation
+    from workbench.condensed import violation as _violation
+    from workbench.mmpc import DIRECT_FEASIBILITY_TOLERANCE
 
     pde = ReactionDiffusion(kappa=0.15, eta=1.6631)
     model = modal_model(pde, n_modes=15, dt=0.016)

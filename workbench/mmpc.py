@@ -51,6 +51,7 @@ import cvxpy as cp
 import numpy as np
 
 from . import _validate as check
+from .condensed import CondensedQP, difference_matrix, prediction_data, violation
 from .errors import InfeasibleError, SolveError
 from .galerkin import ModalModel, dynamics_constraints
 
@@ -100,20 +101,6 @@ CONDENSED_CACHE_SIZE = 32
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 INFEASIBLE_STATUSES = (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
-
-
-def _violation(qp, z: np.ndarray) -> float:
-    """Largest violation of the condensed QP's constraints at ``z``, relative to scale."""
-    worst = 0.0
-    if qp.G is not None and len(qp.G):
-        r = qp.G @ z - qp.h
-        worst = max(worst, float(np.max(r)) / (1.0 + float(np.max(np.abs(qp.h)))))
-    if qp.A is not None and len(qp.A):
-        r = qp.A @ z - qp.b
-        worst = max(worst, float(np.max(np.abs(r))) / (1.0 + float(np.max(np.abs(qp.b)))))
-    lo = np.where(np.isfinite(qp.lb), qp.lb - z, 0.0)
-    hi = np.where(np.isfinite(qp.ub), z - qp.ub, 0.0)
-    return max(worst, float(np.max(lo)), float(np.max(hi)), 0.0)
 
 
 # -- the solution ---------------------------------------------------------------------------
@@ -192,34 +179,6 @@ class MMPCSolution:
         if self.status in INFEASIBLE_STATUSES:
             raise InfeasibleError("the MMPC problem is infeasible", self.status, self.hint)
         raise SolveError("the MMPC solver found no optimum", self.status, self.hint)
-
-
-@dataclass(frozen=True)
-class CondensedQP:
-    r"""A dense QP :math:`\min \tfrac12 z^T P z + q^T z + c` s.t. :math:`Gz \le h`,
-    :math:`Az = b`, :math:`lb \le z \le ub` (``qpsolvers`` conventions; None = absent).
-
-    Built by :meth:`MMPCProblem.condensed_qp`; :math:`z = (u, \epsilon)`.
-    """
-
-    P: np.ndarray
-    q: np.ndarray
-    G: np.ndarray | None
-    h: np.ndarray | None
-    A: np.ndarray | None
-    b: np.ndarray | None
-    lb: np.ndarray
-    ub: np.ndarray
-    constant: float
-
-    def cost(self, z: np.ndarray) -> float:
-        """The objective at ``z``, constant included: the MMPC cost (26)."""
-        return float(0.5 * z @ self.P @ z + self.q @ z + self.constant)
-
-
-def _difference_matrix(N: int) -> np.ndarray:
-    r"""D with :math:`(Du)_i = u_i - u_{i-1}`, :math:`i = 0 \dots N`, :math:`u_{-1} = u_N = 0`."""
-    return np.eye(N + 1, N) - np.eye(N + 1, N, k=-1)
 
 
 # -- the problem ----------------------------------------------------------------------------
@@ -592,7 +551,7 @@ class MMPCProblem:
             return None
         if not found.found or found.x is None or not np.all(np.isfinite(found.x)):
             return None
-        if _violation(qp, found.x) > DIRECT_FEASIBILITY_TOLERANCE:
+        if violation(qp, found.x) > DIRECT_FEASIBILITY_TOLERANCE:
             return None  # an inaccurate answer: let the CVXPY path report it properly
         z, N = found.x, self.horizon
         slack = np.maximum(z[N:], 0.0) if z.size > N else np.zeros(N)
@@ -623,7 +582,7 @@ class MMPCProblem:
         p, N = self.parameters, self.horizon
         Q, R, P_du = self.Q, self.R, float(p["du_weight"].value)
         m = (data["W_Phi"] * x0).ravel()[data["rows"]]
-        D = _difference_matrix(N)
+        D = difference_matrix(N)
         d = np.zeros(N + 1)
         d[0] = u_prev
         soft = "slack_weight" in p
@@ -814,44 +773,17 @@ class MMPCProblem:
         cache = self._condensed_cache
         data = cache.pop(key, None)
         if data is None:
-            data = self._condensed_factor(Bd)
+            data = prediction_data(
+                self.model,
+                self.horizon,
+                Bd,
+                self._cost_rows,
+                self._terminal,
+                self._S if self.x_bounds is not None else None,
+            )
             if len(cache) >= CONDENSED_CACHE_SIZE:
                 cache.pop(next(iter(cache)))
         cache[key] = data  # most recent last
-        return data
-
-    def _condensed_factor(self, Bd: np.ndarray) -> dict[str, np.ndarray]:
-        r"""The position-dependent part of the condensed data: :math:`\Gamma` and its QR."""
-        model, N = self.model, self.horizon
-        a = model.A
-        powers = a[None, :] ** np.arange(N + 1)[:, None]  # (N+1, n): Φ_k = Ã^k
-        lag = np.arange(N + 1)[:, None] - 1 - np.arange(N)[None, :]  # k - 1 - i
-        # Γ[k, :, i] = Ã^(k-1-i) B̃(q_i) for i < k, else 0; shape (N+1, n, N)
-        Gamma = np.where(lag[:, None, :] >= 0, powers[np.clip(lag, 0, N)].transpose(0, 2, 1), 0.0)
-        Gamma = Gamma * Bd[None, :, :]
-        weights = np.zeros((N + 1, model.n_modes))
-        weights[:N, self._cost_rows] = 1.0
-        weights[N] = np.sqrt(self._terminal)
-        rows = weights.ravel() > 0
-        M = (weights[:, :, None] * Gamma).reshape(-1, N)[rows]  # W Γ
-        QG, RG = np.linalg.qr(M, mode="reduced")
-        k = min(M.shape)
-        data = {
-            "M": M,
-            "MtM": M.T @ M,
-            "Gamma": Gamma,
-            "powers": powers,
-            "QG": QG[:, :k],
-            "G": np.vstack([RG[:k], np.zeros((1, N))]),
-            "W_Phi": weights * powers,  # (N+1, n): W_k Ã^k, applied to x0 elementwise
-            "rows": rows,
-        }
-        if self.x_bounds is not None:
-            data["H"] = np.einsum("n,knj->kj", self._S, Gamma[1:])  # S Γ_k, k = 1..N
-            data["Phi_S"] = powers[1:] * self._S  # S Ã^k, k = 1..N
-        if model.n_unstable:
-            data["E"] = Gamma[N, model.slow]
-            data["Phi_N_slow"] = powers[N, model.slow]
         return data
 
 
