@@ -34,7 +34,6 @@ keep the point constraint, which is what the penalty is for.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -302,8 +301,3 @@ def simulate(
         decisions=lambda: tuple(schedule.decisions),
         fast=study.fast,
     )
-
-
-def fixed_variant(scenario: Scenario, position: float) -> Scenario:
-    """The scenario with the arm starting, and staying, at ``position``."""
-    return dataclasses.replace(scenario, start_position=position)
