@@ -93,6 +93,7 @@ DPP
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from dataclasses import dataclass, field
 
@@ -100,7 +101,7 @@ import cvxpy as cp
 import numpy as np
 
 from . import _validate as check
-from .errors import InfeasibleError, SolveError
+from .errors import ArgumentTypeError, InfeasibleError, SolveError
 
 #: Solver used for every DMOC problem.
 SOLVER = cp.CLARABEL
@@ -132,9 +133,10 @@ class Arm:
     stiffness: float = 0.0
 
     def __post_init__(self) -> None:
-        check.positive("mass", self.mass)
-        check.nonnegative("damping", self.damping)
-        check.nonnegative("stiffness", self.stiffness)
+        # Store plain floats: a numpy scalar or an int is a number, a bool or str is not.
+        object.__setattr__(self, "mass", check.positive("mass", self.mass))
+        object.__setattr__(self, "damping", check.nonnegative("damping", self.damping))
+        object.__setattr__(self, "stiffness", check.nonnegative("stiffness", self.stiffness))
 
     @classmethod
     def scaled(cls, L: float = 10.0) -> Arm:
@@ -198,18 +200,22 @@ class TransferSolution:
 
 
 def _pair(name: str, value) -> tuple[float, float] | None:
-    """A bound given as None, a number b (meaning (-b, b)) or a pair (low, high)."""
+    """A bound given as None, a number b (meaning (-b, b)) or a pair (low, high).
+
+    One side of a pair may be infinite (that side is free); both sides infinite is
+    refused, since "no bound" is ``None``.
+    """
     if value is None:
         return None
-    if isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool):
-        b = float(value)
-        if math.isnan(b) or b < 0:
-            raise ValueError(f"{name} given as one number must be >= 0, got {value!r}")
+    if isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_):
+        b = check.real(name, value)
+        if not (math.isfinite(b) and b >= 0):
+            raise ValueError(
+                f"{name} given as one number b (meaning (-b, b)) must be finite and >= 0, "
+                f"got {value!r}; use None for no bound"
+            )
         return -b, b
-    low, high = check.bounds(name, value)
-    if low == math.inf or high == -math.inf:
-        raise ValueError(f"{name} must leave a nonempty interval, got {value!r}")
-    return low, high
+    return check.bounds(name, value)
 
 
 def _box(name: str, x: cp.Expression, limits: tuple[float, float] | None) -> list:
@@ -225,6 +231,63 @@ def _box(name: str, x: cp.Expression, limits: tuple[float, float] | None) -> lis
     return out
 
 
+@dataclass(frozen=True)
+class Scales:
+    r"""The units in which :func:`build_dmoc` solves the QP: the transfer is O(1) in them.
+
+    With the distance :math:`D`, the duration :math:`T = N_d h` and the force
+    :math:`F = D\,(M/T^2 + C/T + K)` (the force that accelerates, damps or holds the arm
+    over the distance :math:`D` in the time :math:`T`), the dimensionless quantities are
+
+    .. math::
+
+        \hat q = q / D, \quad \hat u = u / F, \quad \hat h = h / T = 1/N_d, \quad
+        \hat v = v\,T / D, \quad
+        \hat M = \frac{M D}{T^2 F}, \quad \hat C = \frac{C D}{T F}, \quad
+        \hat K = \frac{K D}{F},
+
+    so that :math:`\hat M + \hat C + \hat K = 1`. Dividing (10a)–(10c) by :math:`F`
+    gives the *same* equations with every symbol hatted, and the cost is
+    :math:`J = T F^2 \hat J`.
+
+    Attributes
+    ----------
+    distance, time, force : float
+        :math:`D` (length), :math:`T` (time) and :math:`F` (force).
+    """
+
+    distance: float
+    time: float
+    force: float
+
+    @property
+    def velocity(self) -> float:
+        """:math:`D/T`, the unit of the dimensionless velocity."""
+        return self.distance / self.time
+
+    @property
+    def cost(self) -> float:
+        r""":math:`T F^2`, the unit of the dimensionless cost :math:`\hat J`."""
+        return self.time * self.force**2
+
+
+def transfer_scales(arm: Arm, start, end, v_start, v_end, duration: float) -> Scales:
+    r"""The :class:`Scales` of a transfer: :math:`D` is the distance to cover,
+
+    .. math::
+
+        D = \max\big(|q(T) - q(0)|,\; |\dot q(0)|\,T,\; |\dot q(T)|\,T\big),
+
+    or :math:`\max(|q(0)|, |q(T)|, 1)` for a transfer that covers no distance at all.
+    """
+    D = max(abs(end - start), abs(v_start) * duration, abs(v_end) * duration)
+    if not D > 0 or not math.isfinite(D):
+        D = max(abs(start), abs(end), 1.0)
+    T = duration
+    F = D * (arm.mass / T**2 + arm.damping / T + arm.stiffness)
+    return Scales(distance=D, time=T, force=F)
+
+
 @dataclass(frozen=True, eq=False)
 class DMOCProblem:
     r"""A built DMOC transfer problem; see :func:`build_dmoc`.
@@ -232,14 +295,25 @@ class DMOCProblem:
     Attributes
     ----------
     problem : cvxpy.Problem
-        The quadratic program. DPP in its parameters.
+        The quadratic program (10) in physical units, as the paper writes it. DPP in its
+        parameters. It is the problem to read and to check a trajectory against
+        (set ``q.value`` and ``u.value``, evaluate the constraints); :meth:`solve`
+        solves its nondimensional twin ``scaled_problem`` and writes the physical
+        solution back into ``q`` and ``u``.
     q, u : cvxpy.Variable
         Node positions :math:`q_0 \dots q_{N_d}` and controls :math:`u_{k+\alpha}`.
     start, end, v_start, v_end : cvxpy.Parameter
-        Boundary positions and velocities.
+        Boundary positions and velocities, shared by both problems.
     constraints : dict[str, list of cvxpy.Constraint]
         The constraints grouped by the paper's equation numbers: ``"boundary"``,
         ``"10a"``, ``"10b"``, ``"10c"``, ``"10d"`` (force bounds) and ``"velocity"``.
+    scaled_problem : cvxpy.Problem
+        The same equations in the units of ``scales`` (variables ``q_hat``, ``u_hat``),
+        which is what the solver sees; see :class:`Scales`.
+    scaled_constraints : dict
+        Its constraints, grouped as ``constraints``.
+    scales : Scales
+        :math:`D`, :math:`T`, :math:`F`.
     arm : Arm
     steps : int
         :math:`N_d`.
@@ -251,6 +325,8 @@ class DMOCProblem:
     solver_options : dict
         Extra keyword arguments for ``problem.solve`` (Clarabel settings such as
         ``tol_feas``); set them with ``dataclasses.replace(tr, solver_options={...})``.
+        They act on the scaled problem, where the tolerances are relative to O(1)
+        quantities.
     """
 
     problem: cp.Problem = field(repr=False)
@@ -268,6 +344,11 @@ class DMOCProblem:
     force_bounds: tuple[float, float] | None = None
     velocity_bounds: tuple[float, float] | None = None
     solver_options: dict = field(default_factory=dict, repr=False)
+    scaled_problem: cp.Problem | None = field(default=None, repr=False)
+    scaled_constraints: dict = field(default_factory=dict, repr=False)
+    scales: Scales | None = None
+    q_hat: cp.Variable | None = field(default=None, repr=False)
+    u_hat: cp.Variable | None = field(default=None, repr=False)
 
     @property
     def duration(self) -> float:
@@ -294,12 +375,13 @@ class DMOCProblem:
         Raises
         ------
         ValueError
-            If a given value is not finite.
+            If a given value is not a finite real number.
         InfeasibleError
             If the force or velocity bounds leave no feasible transfer.
         SolveError
             For any other outcome than an optimal solution.
         """
+        new = {}
         for name, value in (
             ("start", start),
             ("end", end),
@@ -307,32 +389,45 @@ class DMOCProblem:
             ("v_end", v_end),
         ):
             if value is not None:
-                getattr(self, name).value = check.finite(name, value)
+                new[name] = check.finite(name, value)
+        for name, value in new.items():
+            getattr(self, name).value = value
         t0 = time.perf_counter()
         try:
-            self.problem.solve(solver=SOLVER, enforce_dpp=True, **self.solver_options)
+            self.scaled_problem.solve(solver=SOLVER, enforce_dpp=True, **self.solver_options)
         except cp.error.SolverError as exc:
             raise SolveError(
-                f"Clarabel failed on the DMOC transfer: {exc}",
+                f"Clarabel failed on the DMOC transfer {self._describe()}: {exc}",
                 "solver_error",
-                "check that the arm parameters and the time step are of sensible scale",
+                "check that the arm parameters and the time step are finite and of sensible scale",
             ) from exc
         elapsed = time.perf_counter() - t0
-        status = self.problem.status
+        status = self.scaled_problem.status
         if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
             raise self._infeasible(status)
         if status != cp.OPTIMAL:
             raise SolveError(
                 f"the DMOC transfer {self._describe()} was not solved to optimality",
                 status,
-                "a bound may sit exactly at the feasibility limit; widen it slightly",
+                "a bound may sit at the feasibility limit; widen it slightly or give the "
+                "transfer more time",
             )
+        sc = self.scales
+        q = sc.distance * np.asarray(self.q_hat.value, dtype=float)
+        u = sc.force * np.asarray(self.u_hat.value, dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(u))):
+            raise SolveError(
+                f"the DMOC transfer {self._describe()} returned non-finite values",
+                "solver_error",
+                "check that the arm parameters and the time step are of sensible scale",
+            )
+        self.q.value, self.u.value = q, u
         return TransferSolution(
             t=self.t,
-            q=np.array(self.q.value, dtype=float),
-            v=np.diff(self.q.value) / self.dt,
-            u=np.array(self.u.value, dtype=float),
-            cost=float(self.problem.value),
+            q=q,
+            v=np.diff(q) / self.dt,
+            u=u,
+            cost=float(self.dt * 0.5 * np.sum(u**2)),
             status=status,
             solve_time=elapsed,
             alpha=self.alpha,
@@ -346,7 +441,24 @@ class DMOCProblem:
             f"{self.v_end.value:g}) in {self.steps} steps of {self.dt:g}"
         )
 
-    def _infeasible(self, status: str) -> InfeasibleError:
+    def _unbounded_peak(self) -> float | None:
+        """Peak |u| of the same transfer without any bound, or None if that fails too."""
+        free = build_dmoc(
+            self.arm,
+            float(self.start.value),
+            float(self.end.value),
+            self.steps,
+            self.dt,
+            self.alpha,
+            float(self.v_start.value),
+            float(self.v_end.value),
+        )
+        try:
+            return float(np.max(np.abs(free.solve().u)))
+        except SolveError:
+            return None
+
+    def _infeasible(self, status: str) -> InfeasibleError | SolveError:
         given = {
             name: value
             for name, value in (
@@ -355,14 +467,63 @@ class DMOCProblem:
             )
             if value is not None
         }
-        culprit = " and ".join(f"{n}={v}" for n, v in given.items()) or "no bounds"
-        widen = f"widen {' or '.join(given)}, " if given else ""
+        if not given:
+            # Without bounds the discrete equations always have a solution (2N + 1
+            # unknowns, N + 3 independent equations): this is a numerical failure.
+            return SolveError(
+                f"the solver reported the unbounded DMOC transfer {self._describe()} "
+                "infeasible, which it is not",
+                status,
+                "the arm parameters or the time step are so extreme that even the scaled "
+                "problem is ill-conditioned; check their units",
+            )
+        culprit = " and ".join(f"{n}={v}" for n, v in given.items())
+        hint = ""
+        if self.force_bounds is not None:
+            peak = self._unbounded_peak()
+            if peak is not None:
+                low, high = self.force_bounds
+                hint = (
+                    f"without bounds the optimal transfer peaks at |u| = {peak:.4g}, while "
+                    f"force_bounds allow [{low:g}, {high:g}]; "
+                )
         return InfeasibleError(
             f"the DMOC transfer {self._describe()} is infeasible with {culprit}",
             status,
-            f"{widen}give the transfer more time (more steps or a larger dt), "
-            "or move a shorter distance",
+            f"{hint}widen {' or '.join(given)}, give the transfer more time (more steps "
+            "or a larger dt), or move a shorter distance",
         )
+
+
+def _transfer_program(M, C, K, h, alpha, q, u, q_0, q_T, p_0, p_T, force_bounds, velocity_bounds):
+    r"""The constraints (10) and the cost of a transfer, in whatever units they are given.
+
+    Called once in physical units and once in the units of :class:`Scales` (every symbol
+    hatted): the equations have the same form in both.
+    """
+    v = (q[1:] - q[:-1]) / h  # v_k = (q_{k+1} - q_k)/h
+    q_a = (1 - alpha) * q[:-1] + alpha * q[1:]  # q_{k+α}
+    f = u - C * v  # f_{k+α} = u_{k+α} - C v_k
+    dL_dv = M * v  # ∂_v L_k
+    dL_dq = -K * q_a  # ∂_q L_k
+    N = u.shape[0]
+    constraints = {
+        "boundary": [q[0] == q_0, q[N] == q_T],
+        "10a": [(dL_dv[0] - p_0) / h - (1 - alpha) * dL_dq[0] == (1 - alpha) * f[0]],
+        "10b": [
+            (dL_dv[1:] - dL_dv[:-1]) / h - (1 - alpha) * dL_dq[1:] - alpha * dL_dq[:-1]
+            == (1 - alpha) * f[1:] + alpha * f[:-1]
+        ],
+        "10c": [(p_T - dL_dv[-1]) / h - alpha * dL_dq[-1] == alpha * f[-1]],
+        "10d": _box("force_bounds", u, force_bounds),
+        "velocity": _box("velocity_bounds", v, velocity_bounds),
+    }
+    objective = cp.Minimize(h * 0.5 * cp.sum_squares(u))
+    return objective, constraints
+
+
+def _scaled_pair(pair, unit: float):
+    return None if pair is None else (pair[0] / unit, pair[1] / unit)
 
 
 def build_dmoc(
@@ -402,6 +563,18 @@ def build_dmoc(
     paper's (10a)–(10c) with :math:`\partial_v L_k = M v_k` and
     :math:`\partial_q L_k = -K q_{k+\alpha}`; the code writes them in that form.
 
+    Scaling
+        In physical units the numbers of this QP span many decades: the Fig. 2 transfer
+        costs 3.75e6, and an arm of mass 1e12 or a step of 1e-7 pushes the cost past
+        1e18, where a solver's absolute tolerances call a feasible problem infeasible.
+        The problem is therefore solved in the units of :class:`Scales`, the transfer
+        distance :math:`D`, its duration :math:`T` and the force scale :math:`F`: there
+        the positions, controls and cost are O(1) and the equations keep exactly the
+        form above, with :math:`\hat M, \hat C, \hat K, \hat h = 1/N_d` in place of
+        :math:`M, C, K, h` (``DMOCProblem.scaled_problem``). The solution is returned in
+        physical units. ``tests/test_dmoc_validation.py`` checks that masses from 1e-3 to
+        1e12 and steps from 1e-7 to 1 solve, against the continuous Gramian optimum.
+
     Parameters
     ----------
     arm : Arm
@@ -417,10 +590,12 @@ def build_dmoc(
         Velocities :math:`\dot q(0)`, :math:`\dot q(T)`. Become parameters.
     force_bounds : None, float or (float, float)
         Bounds (10d) on the control :math:`u_{k+\alpha}`: a pair (low, high), or one
-        number b for (−b, b). Infinite entries leave that side free.
+        number b ≥ 0 for (−b, b). One side of a pair may be infinite (that side is
+        free); None, not (−inf, inf), means no bound.
     velocity_bounds : None, float or (float, float)
         Bounds on the discrete velocities :math:`v_k`: a pair (low, high), or one
-        number :math:`v_{\max}` for :math:`|v_k| \le v_{\max}`.
+        number :math:`v_{\max}` for :math:`|v_k| \le v_{\max}`; infinite sides as for
+        ``force_bounds``.
 
     Returns
     -------
@@ -436,7 +611,7 @@ def build_dmoc(
     3.75
     """
     if not isinstance(arm, Arm):
-        raise ValueError(f"arm must be an Arm, got {type(arm).__name__}")
+        raise ArgumentTypeError(f"arm must be an Arm, got {type(arm).__name__}")
     alpha = check.in_interval("alpha", alpha, 0.0, 1.0)
     N = check.integer_at_least("steps", steps, 2)
     h = check.positive("dt", dt)
@@ -447,32 +622,44 @@ def build_dmoc(
     force_bounds = _pair("force_bounds", force_bounds)
     velocity_bounds = _pair("velocity_bounds", velocity_bounds)
     M, C, K = float(arm.mass), float(arm.damping), float(arm.stiffness)
+    sc = transfer_scales(arm, *values.values(), duration=N * h)
+    if not all(math.isfinite(x) and x > 0 for x in (sc.distance, sc.time, sc.force)):
+        raise ValueError(
+            f"dt = {h:g} with steps = {N} and this arm gives a force scale "
+            f"{sc.force:g} that is not a finite positive number; check their units"
+        )
 
     params = {name: cp.Parameter(name=name, value=value) for name, value in values.items()}
     q = cp.Variable(N + 1, name="q")  # q_0 … q_N
     u = cp.Variable(N, name="u")  # u_{k+α}, k = 0 … N-1
-
-    v = (q[1:] - q[:-1]) / h  # v_k = (q_{k+1} - q_k)/h
-    q_a = (1 - alpha) * q[:-1] + alpha * q[1:]  # q_{k+α}
-    f = u - C * v  # f_{k+α} = u_{k+α} - C v_k
-    dL_dv = M * v  # ∂_v L_k
-    dL_dq = -K * q_a  # ∂_q L_k
-    p_0 = M * params["v_start"]  # p(0) = M q̇(0)
-    p_T = M * params["v_end"]  # p(T) = M q̇(T)
-
-    constraints = {
-        "boundary": [q[0] == params["start"], q[N] == params["end"]],
-        "10a": [(dL_dv[0] - p_0) / h - (1 - alpha) * dL_dq[0] == (1 - alpha) * f[0]],
-        "10b": [
-            (dL_dv[1:] - dL_dv[:-1]) / h - (1 - alpha) * dL_dq[1:] - alpha * dL_dq[:-1]
-            == (1 - alpha) * f[1:] + alpha * f[:-1]
-        ],
-        "10c": [(p_T - dL_dv[-1]) / h - alpha * dL_dq[-1] == alpha * f[-1]],
-        "10d": _box("force_bounds", u, force_bounds),
-        "velocity": _box("velocity_bounds", v, velocity_bounds),
-    }
-    objective = cp.Minimize(h * 0.5 * cp.sum_squares(u))
+    objective, constraints = _transfer_program(
+        M, C, K, h, alpha, q, u,
+        q_0=params["start"],
+        q_T=params["end"],
+        p_0=M * params["v_start"],  # p(0) = M q̇(0)
+        p_T=M * params["v_end"],  # p(T) = M q̇(T)
+        force_bounds=force_bounds,
+        velocity_bounds=velocity_bounds,
+    )  # fmt: skip
     problem = cp.Problem(objective, [c for group in constraints.values() for c in group])
+
+    # The same program in the units D, T, F of `sc` (see Scales): what the solver sees.
+    D, T, F = sc.distance, sc.time, sc.force
+    M_, C_, K_ = M * D / (T**2 * F), C * D / (T * F), K * D / F
+    q_hat = cp.Variable(N + 1, name="q_hat")  # q / D
+    u_hat = cp.Variable(N, name="u_hat")  # u / F
+    scaled_objective, scaled_constraints = _transfer_program(
+        M_, C_, K_, h / T, alpha, q_hat, u_hat,
+        q_0=params["start"] / D,
+        q_T=params["end"] / D,
+        p_0=M_ * (T / D) * params["v_start"],
+        p_T=M_ * (T / D) * params["v_end"],
+        force_bounds=_scaled_pair(force_bounds, F),
+        velocity_bounds=_scaled_pair(velocity_bounds, D / T),
+    )  # fmt: skip
+    scaled = cp.Problem(
+        scaled_objective, [c for group in scaled_constraints.values() for c in group]
+    )
     return DMOCProblem(
         problem=problem,
         q=q,
@@ -484,6 +671,11 @@ def build_dmoc(
         alpha=alpha,
         force_bounds=force_bounds,
         velocity_bounds=velocity_bounds,
+        scaled_problem=scaled,
+        scaled_constraints=scaled_constraints,
+        scales=sc,
+        q_hat=q_hat,
+        u_hat=u_hat,
         **params,
     )
 
@@ -550,7 +742,7 @@ def integrate(
         of the discrete state). Discrete velocities are ``np.diff(q) / dt``.
     """
     if not isinstance(arm, Arm):
-        raise ValueError(f"arm must be an Arm, got {type(arm).__name__}")
+        raise ArgumentTypeError(f"arm must be an Arm, got {type(arm).__name__}")
     q0 = check.finite("q0", q0)
     v0 = check.finite("v0", v0)
     h = check.positive("dt", dt)

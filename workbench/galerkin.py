@@ -58,12 +58,17 @@ import cvxpy as cp
 import numpy as np
 
 from . import _validate as check
+from .errors import ArgumentTypeError
 
 BOUNDARIES = ("neumann", "dirichlet")
 #: |φ_n(z)| below this fraction of its amplitude is round-off at a node and is set to 0.
 NODE_TOLERANCE = 1e-13
 #: Largest λ_n h for which e^{λ_n h} is safely representable (exp overflows near 709).
 MAX_EXPONENT = 700.0
+#: Bytes of one (quadrature points x modes) basis block of :meth:`ModalModel.project`:
+#: 8 points per panel on max(128, n) panels, 8 bytes a value. Refused above the budget
+#: :data:`workbench._validate.MEMORY_BUDGET_BYTES` (256 MiB: n_modes up to 2048).
+PROJECT_BYTES_PER_VALUE = 8
 ACTUATOR_SHAPES = ("point", "box", "bump")
 
 
@@ -100,8 +105,7 @@ class ReactionDiffusion:
         check.positive("kappa", self.kappa)
         check.finite("eta", self.eta)
         check.positive("length", self.length)
-        if not isinstance(self.boundary, str) or self.boundary not in BOUNDARIES:
-            raise ValueError(f"boundary must be one of {BOUNDARIES}, got {self.boundary!r}")
+        check.one_of("boundary", self.boundary, BOUNDARIES)
 
     def wavenumbers(self, n_modes: int) -> np.ndarray:
         """Mode indices n of the first ``n_modes`` eigenfunctions (0, 1, … or 1, 2, …)."""
@@ -147,18 +151,39 @@ class ReactionDiffusion:
         return phi
 
     def check_position(self, name: str, q) -> np.ndarray:
-        """Return positions as a float array, or raise if any lies outside [0, l]."""
-        try:
-            arr = np.asarray(q, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(
+        """Return positions as a float array, or raise if any lies outside [0, l].
+
+        Booleans and strings are refused (:class:`~workbench.errors.ArgumentTypeError`).
+        """
+        arr = None if isinstance(q, str | bytes) else np.asarray(q)
+        if arr is None or arr.dtype.kind not in "iuf":
+            raise ArgumentTypeError(
                 f"{name} must be real numbers in [0, {self.length:g}], got {q!r}"
-            ) from None
+            )
+        arr = arr.astype(float)
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be finite, got {q!r}")
         if np.any(arr < 0.0) or np.any(arr > self.length):
             raise ValueError(f"{name} must lie in the domain [0, {self.length:g}], got {q!r}")
         return arr
+
+
+def check_project_budget(n_modes: int) -> int:
+    """Refuse a projection onto ``n_modes`` whose basis exceeds the memory budget.
+
+    :meth:`ModalModel.project` evaluates all ``n_modes`` eigenfunctions at the
+    ``8 * max(128, n_modes)`` quadrature points: :math:`8 n^2` values, 8 bytes each,
+    for large n. That is refused above :data:`workbench._validate.MEMORY_BUDGET_BYTES`
+    (256 MiB, n_modes up to 2048). Returns the number of quadrature panels.
+    """
+    panels = max(128, n_modes)
+    check.within_budget(
+        "n_modes",
+        8 * panels * n_modes * PROJECT_BYTES_PER_VALUE,
+        f"projecting onto {n_modes} modes evaluates a ({8 * panels} points x "
+        f"{n_modes} modes) basis, which",
+    )
+    return panels
 
 
 def _gauss_rule(length: float, panels: int = 128, order: int = 8):
@@ -230,9 +255,11 @@ class ModalModel:
 
     def __post_init__(self) -> None:
         if not isinstance(self.pde, ReactionDiffusion):
-            raise ValueError(f"pde must be a ReactionDiffusion, got {type(self.pde).__name__}")
+            raise ArgumentTypeError(
+                f"pde must be a ReactionDiffusion, got {type(self.pde).__name__}"
+            )
         check.integer_at_least("n_modes", self.n_modes, 1)
-        check.positive("dt", self.dt)
+        object.__setattr__(self, "dt", check.positive("dt", self.dt))
         growth = float(np.max(self.pde.eigenvalues(self.n_modes))) * self.dt
         if growth > MAX_EXPONENT:  # (fast stable modes only underflow to e^{λh} = 0: fine)
             raise ValueError(
@@ -240,8 +267,8 @@ class ModalModel:
                 f"{growth:.3g} > {MAX_EXPONENT:g}, where exp(lambda dt) overflows; "
                 "lower dt or eta"
             )
-        if not isinstance(self.actuator, str) or self.actuator not in ACTUATOR_SHAPES:
-            raise ValueError(f"actuator must be one of {ACTUATOR_SHAPES}, got {self.actuator!r}")
+        check.one_of("actuator", self.actuator, ACTUATOR_SHAPES)
+        check.real("actuator_width", self.actuator_width)
         if self.actuator == "point":
             if self.actuator_width != 0.0:
                 raise ValueError(
@@ -380,8 +407,17 @@ class ModalModel:
         return (Bq * self.input_gain).T
 
     def step(self, x: np.ndarray, u: float, q: float) -> np.ndarray:
-        r"""One exact ZOH step :math:`x^+ = \tilde{A} x + \tilde{B}(q)\,u` from ``x`` (n,)."""
-        return self.A * x + self.B(q) * u
+        r"""One exact ZOH step :math:`x^+ = \tilde{A} x + \tilde{B}(q)\,u` from ``x`` (n,).
+
+        ``x`` must hold ``n_modes`` finite values, ``u`` be a finite number and ``q`` a
+        single position in :math:`[0, l]`.
+        """
+        x = check.array("x", x, (self.n_modes,))
+        u = check.finite("u", u)
+        q = self.pde.check_position("q", q)
+        if q.ndim != 0:
+            raise ValueError(f"q must be a single position, got shape {q.shape}")
+        return self.A * x + self.B(float(q)) * u
 
     def simulate(self, x0: np.ndarray, u, positions) -> np.ndarray:
         r"""Modal states for a piecewise-constant input, shape (n, len(u) + 1).
@@ -393,13 +429,11 @@ class ModalModel:
         ``positions[i]`` is the actuator position held during step i (a float holds it
         fixed).
         """
-        u = np.atleast_1d(np.asarray(u, dtype=float))
-        if u.ndim != 1 or not np.all(np.isfinite(u)):
+        u = np.atleast_1d(check.array("u", u, np.shape(u)))
+        if u.ndim != 1:
             raise ValueError(f"u must be a 1-D sequence of finite inputs, got shape {u.shape}")
-        x0 = np.asarray(x0, dtype=float)
-        if x0.shape != (self.n_modes,) or not np.all(np.isfinite(x0)):
-            raise ValueError(f"x0 must be {self.n_modes} finite values, got shape {x0.shape}")
-        positions = np.asarray(positions, dtype=float)
+        x0 = check.array("x0", x0, (self.n_modes,))
+        positions = self.pde.check_position("positions", positions)
         if positions.ndim > 0 and positions.shape != u.shape:
             raise ValueError(
                 f"positions must be a float or have the shape of u {u.shape}, "
@@ -423,13 +457,10 @@ class ModalModel:
         profiles are projected to near machine precision for any number of modes.
         """
         if not callable(f):
-            raise ValueError("f must be a callable profile f(z)")
-        z, w = _gauss_rule(self.pde.length, panels=max(128, self.n_modes))
-        values = np.asarray(f(z), dtype=float)
-        if values.ndim == 0:
-            values = np.full_like(z, values)
-        if values.shape != z.shape:
-            raise ValueError(f"f(z) must return an array shaped like z, got {values.shape}")
+            raise ArgumentTypeError("f must be a callable profile f(z)")
+        panels = check_project_budget(self.n_modes)
+        z, w = _gauss_rule(self.pde.length, panels=panels)
+        values = check.array("f(z)", f(z), z.shape, allow_scalar=True)
         wf = w * values
         chunk = 4096  # bounds the memory of the (points, modes) basis block
         return sum(
@@ -441,8 +472,8 @@ class ModalModel:
 
         ``x`` has shape (n,) or (n, T); the result has shape (len(z),) or (len(z), T).
         """
-        x = np.asarray(x, dtype=float)
-        if x.ndim == 0 or x.shape[0] != self.n_modes:
+        x = check.array("x", x, np.shape(x))
+        if x.ndim not in (1, 2) or x.shape[0] != self.n_modes:
             raise ValueError(f"x must have {self.n_modes} modal coordinates, got shape {x.shape}")
         return self.basis(z) @ x
 
@@ -460,7 +491,7 @@ def modal_model(
     ``"point"`` (the paper's Dirac delta), ``"box"`` or ``"bump"`` of ``actuator_width``.
     """
     if not isinstance(pde, ReactionDiffusion):
-        raise ValueError(f"pde must be a ReactionDiffusion, got {type(pde).__name__}")
+        raise ArgumentTypeError(f"pde must be a ReactionDiffusion, got {type(pde).__name__}")
     return ModalModel(pde, n_modes, dt, actuator, actuator_width)
 
 

@@ -66,7 +66,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from . import _validate as check
-from .galerkin import ReactionDiffusion, modal_model, zoh_factor
+from .errors import ArgumentTypeError
+from .galerkin import ReactionDiffusion, check_project_budget, modal_model, zoh_factor
 
 INTEGRATORS = ("eigh", "expm")
 MIN_NODES = 5
@@ -144,7 +145,7 @@ class _Plant:
     dim: int
 
     def _check_state(self, s) -> np.ndarray:
-        s = np.asarray(s, dtype=float)
+        s = check.array("s", s, np.shape(s))
         if s.ndim not in (1, 2) or s.shape[-1] != self.dim:
             raise ValueError(f"s must have shape ({self.dim},) or (T, {self.dim}), got {s.shape}")
         return s
@@ -154,15 +155,8 @@ class _Plant:
 
     def _sample(self, f: Callable, z: np.ndarray) -> np.ndarray:
         if not callable(f):
-            raise ValueError("f must be a callable profile f(z)")
-        values = np.asarray(f(z), dtype=float)
-        if values.ndim == 0:
-            values = np.full_like(z, values)
-        if values.shape != z.shape:
-            raise ValueError(f"f(z) must return an array shaped like z, got {values.shape}")
-        if not np.all(np.isfinite(values)):
-            raise ValueError("f(z) must be finite on [0, l]")
-        return values
+            raise ArgumentTypeError("f must be a callable profile f(z)")
+        return check.array("f(z)", f(z), z.shape, allow_scalar=True)
 
     def point_value(self, s, zeta: float):
         r"""The point-state value :math:`x(\zeta) = \int_0^l \delta(\zeta - z)\,x(z)\,dz`.
@@ -191,8 +185,8 @@ class _Plant:
         for a fixed actuator. Returns a :class:`PlantRun` with the states at
         :math:`t_i = i h`, :math:`i = 0, \dots, T`.
         """
-        u = np.atleast_1d(np.asarray(u, dtype=float))
-        if u.ndim != 1 or u.size == 0 or not np.all(np.isfinite(u)):
+        u = np.atleast_1d(check.array("u", u, np.shape(u)))
+        if u.ndim != 1 or u.size == 0:
             raise ValueError(f"u must be a non-empty 1-D sequence of finite inputs, got {u!r}")
         q = self.pde.check_position("positions", positions)
         if q.ndim > 0 and q.shape != u.shape:
@@ -298,17 +292,11 @@ class FiniteElementPlant(_Plant):
         integrator: str = "eigh",
     ) -> None:
         if not isinstance(pde, ReactionDiffusion):
-            raise ValueError(f"pde must be a ReactionDiffusion, got {type(pde).__name__}")
+            raise ArgumentTypeError(f"pde must be a ReactionDiffusion, got {type(pde).__name__}")
         self.pde = pde
         self.dt = check.positive("dt", dt)
-        if isinstance(n_nodes, bool) or not isinstance(n_nodes, int | np.integer):
-            raise ValueError(f"n_nodes must be an integer in [{MIN_NODES}, {MAX_NODES}]")
-        if not MIN_NODES <= n_nodes <= MAX_NODES:
-            raise ValueError(
-                f"n_nodes must be an integer in [{MIN_NODES}, {MAX_NODES}], got {n_nodes!r}"
-            )
-        if not isinstance(integrator, str) or integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        check.integer_in_range("n_nodes", n_nodes, MIN_NODES, MAX_NODES)
+        check.one_of("integrator", integrator, INTEGRATORS)
         self.n_nodes = self.dim = int(n_nodes)
         self.integrator = integrator
         self.nodes = _readonly(np.linspace(0.0, pde.length, self.n_nodes))
@@ -488,7 +476,9 @@ class ModalPlant(_Plant):
     dt : float
         Sample time :math:`h` > 0, in time units. Default 0.016.
     n_modes : int
-        Number of modes kept, >= 1. Default 200.
+        Number of modes kept, >= 1 and at most 2048 (the memory budget of the projection
+        that gives the initial state; see :func:`~workbench.galerkin.check_project_budget`).
+        Default 200.
 
     Attributes
     ----------
@@ -499,6 +489,7 @@ class ModalPlant(_Plant):
 
     def __init__(self, pde: ReactionDiffusion, dt: float = 0.016, n_modes: int = 200) -> None:
         self.model = modal_model(pde, n_modes, dt)
+        check_project_budget(n_modes)  # the initial state is a projection onto n_modes
         self.pde, self.dt = pde, float(dt)
         self.n_modes = self.dim = int(n_modes)
 
