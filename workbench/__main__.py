@@ -1,18 +1,47 @@
 """Command line: ``python -m workbench reproduce --out DIR`` reproduces the paper's study.
 
 Every scenario field can be overridden by an option of the same name
-(``--kappa 0.2``, ``--positions 0.2,0.5,0.8``), or a whole scenario loaded from a TOML
-file (``--scenario my.toml``); options given after it override the file.
+(``--kappa 0.2``, ``--positions 0.2,0.5,0.8``, ``--u-bounds -9,9``), or a whole scenario
+loaded from a TOML file (``--scenario my.toml``); options given after it override the
+file.
+
+Before the first file is written the job checks everything the run needs: the scenario
+file, the options and their limits, that the QP solvers are installed, that the MPC is
+feasible from the start, and that the output folder can be written. Bad input ends with
+exit code 2 and one line naming the option; an unexpected internal error prints one line
+and exit code 1 (``--debug`` shows the traceback). The files appear together, with the
+summary last (:mod:`workbench.outputs`).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime as _dt
+import re
+import signal
 import sys
+import traceback
 from pathlib import Path
 
+from .errors import SolveError
 from .scenario import FIELD_HELP, Scenario, load_scenario, paper_scenario, scenario_from_dict
+
+#: Upper limit of --steps: 10^5 samples keep the recorded history below ~1 GiB.
+MAX_STEPS = 100_000
+#: Options that take no value.
+_FLAGS = {"--no-progress", "--debug", "-h", "--help"}
+#: A value that starts with "-" but is a number or a list of numbers ("-9,9", "-inf,2").
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+class BadInput(ValueError):
+    """A refused option; the message names the flag."""
+
+
+def flag_of(field: str) -> str:
+    """The command-line flag of a scenario field: ``u_bounds`` -> ``--u-bounds``."""
+    return f"--{field.replace('_', '-')}"
 
 
 def _parse_value(text: str, default):
@@ -40,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser(
         "reproduce",
+        usage="python -m workbench reproduce [--out DIR] [--steps N] [--scenario FILE] "
+        "[--FIELD VALUE ...] (see --help)",
         help="run the paper study and write Figs. 2-5, the constraint history and a summary",
         description=(
             "Run the switching policy (30) and the actuator fixed at each prespecified "
@@ -47,20 +78,25 @@ def build_parser() -> argparse.ArgumentParser:
             "variational integrator, Figs. 3-5, the constraint at ζ_c and summary.md/.json."
         ),
     )
-    rep.add_argument("--out", type=Path, default=Path("figures"), help="output folder")
+    rep.add_argument("--out", default="figures", help="output folder (default: figures)")
     rep.add_argument(
-        "--steps", type=int, default=250, help="closed-loop samples (default 250 = 4 time units)"
+        "--steps",
+        default="250",
+        help=f"closed-loop samples, 1 to {MAX_STEPS} (default 250 = 4 time units)",
     )
-    rep.add_argument("--scenario", type=Path, help="load the scenario from a TOML file")
-    rep.add_argument("--save-scenario", type=Path, help="also write the scenario used as TOML")
+    rep.add_argument("--scenario", help="load the scenario from a TOML file")
+    rep.add_argument("--save-scenario", help="also write the scenario used as TOML")
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    rep.add_argument(
+        "--debug", action="store_true", help="show the traceback of an internal error"
+    )
     group = rep.add_argument_group("scenario fields (override the paper's values)")
     paper = paper_scenario()
     for f in dataclasses.fields(Scenario):
         default = getattr(paper, f.name)
         shown = ",".join(f"{v:g}" for v in default) if isinstance(default, tuple) else default
         group.add_argument(
-            f"--{f.name.replace('_', '-')}",
+            flag_of(f.name),
             dest=f"field_{f.name}",
             metavar=type(default).__name__.upper(),
             help=f"{FIELD_HELP[f.name]} (paper: {shown})",
@@ -68,9 +104,51 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _reproduce_parser(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    return parser._subparsers._group_actions[0].choices["reproduce"]
+
+
+def normalize_argv(argv: list[str]) -> list[str]:
+    """Join an option and a value that starts with "-": ``--u-bounds -9,9`` -> ``--u-bounds=-9,9``.
+
+    argparse reads "-9,9" as an option of its own; the help shows ``--u-bounds -9,9``.
+    """
+    out, i = [], 0
+    while i < len(argv):
+        token = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else None
+        if (
+            token.startswith("--")
+            and "=" not in token
+            and token not in _FLAGS
+            and nxt is not None
+            and _NEGATIVE_VALUE.match(nxt)
+        ):
+            out.append(f"{token}={nxt}")
+            i += 2
+            continue
+        out.append(token)
+        i += 1
+    return out
+
+
+def _flag_message(message: str) -> str:
+    """Name the flag, not the field: 'u_bounds must ...' -> '--u-bounds must ...'."""
+    for f in sorted(dataclasses.fields(Scenario), key=lambda f: -len(f.name)):
+        if re.match(rf"{re.escape(f.name)}\b", message):
+            return flag_of(f.name) + message[len(f.name) :]
+    return message
+
+
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """The paper scenario, or the TOML file's, with the command-line overrides applied."""
-    sc = load_scenario(args.scenario) if args.scenario else paper_scenario()
+    if args.scenario is not None:
+        try:
+            sc = load_scenario(args.scenario)
+        except ValueError as err:
+            raise BadInput(f"--scenario: {err}") from None
+    else:
+        sc = paper_scenario()
     overrides = {}
     for f in dataclasses.fields(Scenario):
         text = getattr(args, f"field_{f.name}")
@@ -79,48 +157,153 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         try:
             overrides[f.name] = _parse_value(text, getattr(sc, f.name))
         except ValueError:
-            raise ValueError(f"--{f.name.replace('_', '-')}: cannot read {text!r}") from None
+            raise BadInput(f"{flag_of(f.name)}: cannot read {text!r}") from None
     if not overrides:
         return sc
-    return scenario_from_dict({**dataclasses.asdict(sc), **overrides})
+    try:
+        return scenario_from_dict({**dataclasses.asdict(sc), **overrides})
+    except ValueError as err:
+        raise BadInput(_flag_message(str(err))) from None
+
+
+def _steps(text: str) -> int:
+    try:
+        steps = int(text)
+    except (TypeError, ValueError):
+        raise BadInput(f"--steps must be an integer in [1, {MAX_STEPS}], got {text!r}") from None
+    if not 1 <= steps <= MAX_STEPS:
+        raise BadInput(f"--steps must be an integer in [1, {MAX_STEPS}], got {steps}")
+    return steps
+
+
+def check_solvers(sc: Scenario) -> None:
+    """Refuse a run whose QP solvers are not installed."""
+    import cvxpy as cp
+
+    installed = set(cp.installed_solvers())
+    if sc.mpc_solver.upper() not in installed:
+        raise BadInput(
+            f"--mpc-solver {sc.mpc_solver} is not installed; installed QP solvers: "
+            + ", ".join(sorted(installed))
+        )
+    if "CLARABEL" not in installed:
+        raise BadInput("DMOC needs the CLARABEL solver, which is not installed")
+
+
+def check_feasible_start(sc: Scenario) -> None:
+    """Solve the first MPC once, with the arm at its start; refuse an infeasible start."""
+    from .policy import Study
+
+    study = Study(sc)
+    try:
+        x = study.plant.modal_coordinates(
+            study.plant.initial_state(sc.initial_condition), sc.n_modes
+        )
+        sol = study.mpc.solve(x, sc.start_position, fast=study.fast)
+    except SolveError as err:
+        raise BadInput(f"infeasible from the start: {err}") from None
+    except ValueError as err:
+        raise BadInput(_flag_message(str(err))) from None
+    if not sol.ok:
+        raise BadInput(
+            f"infeasible from the start: the MPC at --start-position {sc.start_position:g} "
+            f"has no solution (status: {sol.status}). Hint: widen --u-bounds or "
+            "--x-bounds, lengthen --horizon, soften the constraint (--slack-weight), or "
+            "start where the actuator reaches every unstable mode (Remark 1)"
+        )
+
+
+def preflight(args: argparse.Namespace) -> tuple[Scenario, int]:
+    """Everything the run needs, checked before the first file is written."""
+    from .outputs import check_output_folder
+
+    sc = scenario_from_args(args)
+    steps = _steps(args.steps)
+    check_solvers(sc)
+    try:
+        check_output_folder(args.out, "--out")
+        if args.save_scenario is not None:
+            check_output_folder(Path(args.save_scenario).parent or ".", "--save-scenario")
+            if Path(args.save_scenario).is_dir():
+                raise BadInput(f"--save-scenario {args.save_scenario!r} is a folder")
+    except ValueError as err:
+        raise BadInput(str(err)) from None
+    check_feasible_start(sc)
+    return sc, steps
 
 
 def reproduce(sc: Scenario, out: Path, steps: int, progress: bool = True) -> list[Path]:
-    """Run the study for ``sc`` and write every figure and the summary into ``out``."""
-    from . import report
+    """Run the study for ``sc`` and write every figure and the summary into ``out``.
+
+    The files are rendered into a staging folder inside ``out`` and appear together at
+    the end (:class:`~workbench.outputs.RunFolder`), the summary last. The summary lists
+    every file with its SHA-256, the scenario, the workbench version and the time.
+    """
+    from . import __version__, report
+    from .outputs import RunFolder, file_entries, save_figure
     from .plots import study as plots
 
-    out.mkdir(parents=True, exist_ok=True)
-    written = report.write_dmoc_figures(sc, out)
-    result = report.run_study(sc, steps=steps, progress=progress)
-    summary = report.comparison(result)
-    h = result.switching
-    figures = {
-        "fig3_profile.png": plots.plot_profile(h),
-        "fig4_input.png": plots.plot_input(h, sc.u_bounds),
-        "fig5_arm.png": plots.plot_arm(h, sc.positions),
-        "constraint.png": plots.plot_constraint(h, sc.x_bounds, sc.constraint_point),
-        "comparison.png": plots.plot_comparison(summary),
-    }
-    for name, fig in figures.items():
-        fig.savefig(out / name, dpi=120)
-        written.append(out / name)
-    written.extend(report.write_summary(summary, out))
-    return written
+    with RunFolder(out) as run:
+        stage = run.staging
+        report.write_dmoc_figures(sc, stage)
+        result = report.run_study(sc, steps=steps, progress=progress)
+        summary = report.comparison(result)
+        h = result.switching
+        figures = {
+            "fig3_profile.png": plots.plot_profile(h),
+            "fig4_input.png": plots.plot_input(h, sc.u_bounds),
+            "fig5_arm.png": plots.plot_arm(h, sc.positions),
+            "constraint.png": plots.plot_constraint(h, sc.x_bounds, sc.constraint_point),
+            "comparison.png": plots.plot_comparison(summary),
+        }
+        for name, fig in figures.items():
+            save_figure(fig, run.staged(name), dpi=120)
+        summary["run"] = {
+            "version": __version__,
+            "time": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "steps": steps,
+            "files": file_entries(run.staged_files()),
+        }
+        report.write_summary(summary, stage)
+        return run.commit()
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = normalize_argv(list(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)
+    rep = _reproduce_parser(parser)
     try:
-        sc = scenario_from_args(args)
-    except ValueError as err:
-        parser.error(str(err))
-    if args.steps < 1:
-        parser.error("--steps must be >= 1")
-    if args.save_scenario:
-        sc.save(args.save_scenario)
-    written = reproduce(sc, args.out, args.steps, progress=not args.no_progress)
+        sc, steps = preflight(args)
+    except BadInput as err:
+        rep.error(str(err))
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        written = reproduce(sc, Path(args.out), steps, progress=not args.no_progress)
+        if args.save_scenario is not None:
+            sc.save(args.save_scenario)
+    except KeyboardInterrupt:
+        print("python -m workbench reproduce: interrupted; the output folder is unchanged",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    except (ValueError, SolveError) as err:
+        print(f"python -m workbench reproduce: error: {_flag_message(str(err))}", file=sys.stderr)
+        return 2
+    except Exception as err:  # noqa: BLE001 (one line, not a traceback, for a user)
+        if args.debug:
+            traceback.print_exc()
+        print(
+            f"python -m workbench reproduce: internal error: {type(err).__name__}: {err} "
+            "(run again with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     for path in written:
         print(path)
     return 0

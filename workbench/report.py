@@ -191,10 +191,19 @@ def _jsonable(obj):
 
 
 def write_summary(summary: dict, out: Path) -> tuple[Path, Path]:
-    """Write ``summary.md`` and ``summary.json`` into ``out``."""
+    """Write ``summary.md`` and ``summary.json`` into ``out``, each atomically.
+
+    If ``summary["run"]`` holds the run's manifest (:mod:`workbench.outputs`), the
+    Markdown lists its files with their SHA-256 and the JSON adds ``summary.md`` to them.
+    """
+    from .outputs import atomic_write_text, file_entries, manifest_markdown
+
     md, js = out / "summary.md", out / "summary.json"
-    md.write_text(_markdown(summary), encoding="utf-8")
-    js.write_text(json.dumps(_jsonable(summary), indent=2), encoding="utf-8")
+    atomic_write_text(md, _markdown(summary) + manifest_markdown(summary.get("run")))
+    if summary.get("run"):
+        run = summary["run"]
+        summary = {**summary, "run": {**run, "files": [*run["files"], *file_entries([md])]}}
+    atomic_write_text(js, json.dumps(_jsonable(summary), indent=2))
     return md, js
 
 
@@ -236,8 +245,10 @@ def energy_figure():
 
 
 def write_dmoc_figures(scenario: Scenario, out: Path) -> list[Path]:
-    """Write :func:`fig2_transfer` and :func:`energy_figure` as PNGs into ``out``."""
+    """Write :func:`fig2_transfer` and :func:`energy_figure` as PNGs into ``out``, atomically."""
+    from .outputs import save_figure
+
     paths = [out / "fig2_dmoc_transfer.png", out / "dmoc_energy.png"]
     for fig, path in zip((fig2_transfer(scenario), energy_figure()), paths, strict=True):
-        fig.savefig(path, dpi=120)
+        save_figure(fig, path, dpi=120)
     return paths

@@ -19,22 +19,26 @@ ship its own.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from . import _validate as check
-from .galerkin import BOUNDARIES, ReactionDiffusion
+from .errors import ArgumentTypeError
+from .galerkin import BOUNDARIES, ReactionDiffusion, check_project_budget
 from .mmpc import (
     DEFAULT_SLACK_QUADRATIC_WEIGHT,
     DEFAULT_SLACK_WEIGHT,
     FORMULATIONS,
     QP_SOLVERS,
 )
+from .plant import MAX_NODES
 
 INITIAL_PROFILES = ("sine", "cosine", "gaussian")
 PLANTS = ("finite_element", "modal")
@@ -193,37 +197,37 @@ class Scenario:
     plant_resolution: int = 401
 
     def __post_init__(self) -> None:
-        # Normalize sequences to tuples of floats so that the dataclass stays hashable.
+        # Every field is checked for type, finiteness and range before anything is built;
+        # a bool or a string where a number is meant is refused, never converted.
         for name in ("u_bounds", "x_bounds", "positions"):
             value = getattr(self, name)
-            try:
-                object.__setattr__(self, name, tuple(float(v) for v in value))
-            except (TypeError, ValueError):
-                raise ValueError(f"{name} must be a sequence of numbers, got {value!r}") from None
+            if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
+                raise ArgumentTypeError(
+                    f"{name} must be a sequence of numbers, got {type(value).__name__} {value!r}"
+                )
+            # Normalize to tuples of floats so that the dataclass stays hashable.
+            object.__setattr__(self, name, tuple(check.real(name, v) for v in value))
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(f.default, float):
+                object.__setattr__(self, f.name, check.real(f.name, value))
         ReactionDiffusion(self.kappa, self.eta, self.length, self.boundary)  # validates them
         check.integer_at_least("n_modes", self.n_modes, 1)
         check.positive("dt", self.dt)
         check.integer_at_least("horizon", self.horizon, 1)
         check.nonnegative("Q", self.Q)
         check.positive("R", self.R)
-        check.bounds("u_bounds", self.u_bounds, allow_none=False)
-        check.bounds("x_bounds", self.x_bounds, allow_none=False)
+        # Hard bounds: both sides finite; (inf, inf) would silently mean "no bound".
+        check.bounds("u_bounds", self.u_bounds, allow_none=False, allow_open=False)
+        check.bounds("x_bounds", self.x_bounds, allow_none=False, allow_open=False)
         check.in_interval("constraint_point", self.constraint_point, 0.0, self.length)
-        if not (isinstance(self.slack_weight, int | float) and self.slack_weight > 0):
-            raise ValueError(
-                f"slack_weight must be > 0 (inf for a hard constraint), got {self.slack_weight!r}"
-            )
+        check.positive_or_inf("slack_weight", self.slack_weight, "a hard constraint")
         check.nonnegative("slack_quadratic_weight", self.slack_quadratic_weight)
         check.nonnegative("du_weight", self.du_weight)
-        if not (isinstance(self.du_max, int | float) and self.du_max > 0):
-            raise ValueError(f"du_max must be > 0 (inf for no limit), got {self.du_max!r}")
-        if self.cost_modes not in ("all", "slow"):
-            raise ValueError(f"cost_modes must be 'all' or 'slow', got {self.cost_modes!r}")
+        check.positive_or_inf("du_max", self.du_max, "no limit")
+        check.one_of("cost_modes", self.cost_modes, ("all", "slow"))
         self._check_positions()
-        if self.initial_profile not in INITIAL_PROFILES:
-            raise ValueError(
-                f"initial_profile must be one of {INITIAL_PROFILES}, got {self.initial_profile!r}"
-            )
+        check.one_of("initial_profile", self.initial_profile, INITIAL_PROFILES)
         check.finite("initial_amplitude", self.initial_amplitude)
         check.positive("initial_wavenumber", self.initial_wavenumber)
         check.in_interval("initial_center", self.initial_center, 0.0, self.length)
@@ -234,15 +238,24 @@ class Scenario:
         check.in_interval("alpha", self.alpha, 0.0, 1.0)
         check.nonnegative("transfer_weight", self.transfer_weight)
         check.integer_at_least("decision_interval", self.decision_interval, 1)
-        if self.mpc_formulation not in FORMULATIONS:
-            raise ValueError(
-                f"mpc_formulation must be one of {FORMULATIONS}, got {self.mpc_formulation!r}"
-            )
+        check.one_of("mpc_formulation", self.mpc_formulation, FORMULATIONS)
         if not isinstance(self.mpc_solver, str) or self.mpc_solver.upper() not in QP_SOLVERS:
             raise ValueError(f"mpc_solver must be one of {QP_SOLVERS}, got {self.mpc_solver!r}")
-        if self.plant not in PLANTS:
-            raise ValueError(f"plant must be one of {PLANTS}, got {self.plant!r}")
-        check.integer_at_least("plant_resolution", self.plant_resolution, 2 * self.n_modes + 1)
+        check.one_of("plant", self.plant, PLANTS)
+        self._check_plant_resolution()
+
+    def _check_plant_resolution(self) -> None:
+        n = check.integer_at_least("plant_resolution", self.plant_resolution, 2 * self.n_modes + 1)
+        if self.plant == "finite_element" and n > MAX_NODES:
+            raise ValueError(
+                f"plant_resolution must be at most {MAX_NODES} nodes for the finite-element "
+                f"plant (its dense propagator of {n} x {n} is refused), got {n}"
+            )
+        if self.plant == "modal":
+            try:
+                check_project_budget(n)
+            except ValueError as err:
+                raise ValueError(f"plant_resolution: {err}") from None
 
     def _check_positions(self) -> None:
         p = self.positions
@@ -289,9 +302,9 @@ class Scenario:
 
     def save(self, path: str | Path) -> Path:
         """Write the scenario to a TOML file and return its path."""
-        path = Path(path)
-        path.write_text(self.to_toml(), encoding="utf-8")
-        return path
+        from .outputs import atomic_write_text
+
+        return atomic_write_text(Path(path), self.to_toml())
 
 
 def _toml_value(v) -> str:
@@ -318,14 +331,26 @@ def paper_scenario() -> Scenario:
 def scenario_from_dict(data: dict) -> Scenario:
     """Build a scenario from a mapping of field names to values, checking every key."""
     known = {f.name: f for f in fields(Scenario)}
+    if not isinstance(data, dict):
+        raise ArgumentTypeError(
+            f"a scenario must be a mapping of fields, got {type(data).__name__}"
+        )
     unknown = sorted(set(data) - set(known))
     if unknown:
-        raise ValueError(f"unknown scenario field(s) {unknown}; known fields: {sorted(known)}")
+        raise ValueError("; ".join(_unknown_field(name, known) for name in unknown))
     values = {}
     for name, raw in data.items():
         default = getattr(Scenario, name, None)
         values[name] = _coerce(name, raw, default)
     return dataclasses.replace(paper_scenario(), **values)
+
+
+def _unknown_field(name, known) -> str:
+    """'unknown scenario field 'kapa' (did you mean 'kappa'?)', with the closest names."""
+    close = difflib.get_close_matches(str(name), known, n=3, cutoff=0.6)
+    if close:
+        return f"unknown scenario field {name!r} (did you mean {' or '.join(map(repr, close))}?)"
+    return f"unknown scenario field {name!r}; known fields: {', '.join(sorted(known))}"
 
 
 def _coerce(name: str, raw, default):
@@ -358,14 +383,25 @@ def load_scenario(path: str | Path) -> Scenario:
     Raises
     ------
     ValueError
-        If the file is not valid TOML, has an unknown field, or a field has a wrong type
-        or value; the message names the field.
+        If the file does not exist, is not a file, is not valid TOML, has an unknown
+        field (with a "did you mean" suggestion), or a field has a wrong type or value;
+        the message names the field.
     """
+    if isinstance(path, bool) or not isinstance(path, str | Path):
+        raise ArgumentTypeError(f"path must be a str or Path, got {type(path).__name__}")
     path = Path(path)
+    if not str(path).strip():
+        raise ValueError("path of the scenario file must not be empty")
+    if not path.exists():
+        raise ValueError(f"scenario file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ValueError(f"scenario file {str(path)!r} is not a file (a directory?)")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"{path}: not a valid TOML file: {err}") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path}: cannot read the scenario file: {err}") from None
     try:
         return scenario_from_dict(data)
     except ValueError as err:

@@ -1,0 +1,284 @@
+"""Outputs that are whole or absent: atomic writes, a run lock and a manifest.
+
+Every file of the workbench is written to a temporary name in its final folder and
+renamed into place (:func:`atomic_write_bytes`, :func:`atomic_write_text`,
+:func:`save_figure`): ``os.replace`` is atomic on POSIX, so a reader sees the old file or
+the new one, never a truncated one.
+
+A run of the main job writes several files that belong together. :class:`RunFolder`
+makes them appear together:
+
+1. :meth:`RunFolder.open` checks the folder (not empty-named, not a file, writable),
+   takes an exclusive lock (``fcntl.flock`` on ``DIR/.workbench.lock``; a second run
+   into the same folder is refused with a clear message) and creates a hidden staging
+   folder ``DIR/.staging-<pid>``.
+2. Every file is rendered into the staging folder.
+3. :meth:`RunFolder.commit` writes the marker ``DIR/INCOMPLETE``, removes the files of
+   the previous run (those its ``summary.json`` lists), renames the staged files into
+   place with the summary last, and removes the marker. SIGINT and SIGTERM are blocked
+   while it does so.
+
+An interrupted run therefore leaves the folder as it was (the staging folder is removed
+on the way out), or, if it was killed in the middle of the commit, marked by
+``INCOMPLETE``; never a truncated figure next to the files of an older run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import hashlib
+import io
+import os
+import shutil
+import signal
+import tempfile
+from pathlib import Path
+
+#: Name of the lock file inside an output folder.
+LOCK_NAME = ".workbench.lock"
+#: Marker present in an output folder while a run commits its files.
+INCOMPLETE_NAME = "INCOMPLETE"
+#: The summary that lists a run's files; written last.
+MANIFEST_NAME = "summary.json"
+
+
+class OutputError(ValueError):
+    """The output folder cannot be used: empty name, a file, not writable, or locked."""
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder.
+
+    The temporary file is flushed to disk and renamed over ``path``; on any failure it
+    is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """:func:`atomic_write_bytes` of ``text`` encoded as UTF-8."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def save_figure(fig, path: str | Path, **savefig_kwargs) -> Path:
+    """Render a Matplotlib figure in memory, then write it atomically to ``path``.
+
+    The format follows the suffix of ``path`` (e.g. ``.png``). The figure is closed.
+    """
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lstrip(".") or "png", **savefig_kwargs)
+    plt.close(fig)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def sha256(path: str | Path) -> str:
+    """The SHA-256 hex digest of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_output_folder(out: str | Path, flag: str = "--out") -> Path:
+    """Return ``out`` as a Path if a run can write into it, else raise :class:`OutputError`.
+
+    The name must not be empty, an existing path must be a folder, and the folder (or
+    the nearest existing parent, if it does not exist yet) must accept a new file, which
+    is checked by creating and removing one.
+    """
+    if out is None or not str(out).strip():
+        raise OutputError(f"{flag} must name a folder, got an empty name")
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{flag} {str(path)!r} is a file, not a folder")
+    probe_dir = path
+    while not probe_dir.exists():
+        probe_dir = probe_dir.parent
+    if not probe_dir.is_dir():
+        raise OutputError(f"{flag} {str(path)!r}: {str(probe_dir)!r} is a file, not a folder")
+    try:
+        _probe(probe_dir)
+    except OSError as err:
+        raise OutputError(
+            f"{flag} {str(path)!r}: cannot write into {str(probe_dir)!r} ({err.strerror or err})"
+        ) from None
+    return path
+
+
+def _probe(folder: Path) -> None:
+    """Create and remove a file in ``folder``; raises OSError if that is not possible."""
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".workbench-probe-")
+    os.close(fd)
+    os.unlink(tmp)
+
+
+@contextlib.contextmanager
+def signals_blocked():
+    """Hold SIGINT and SIGTERM until the block ends (they are delivered afterwards)."""
+    mask = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, mask)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+class RunFolder:
+    """A locked output folder whose files appear together; see the module docstring.
+
+    Use it as a context manager::
+
+        with RunFolder(out) as run:
+            save_figure(fig, run.staged("fig.png"))
+            run.commit(manifest_writer)
+
+    Leaving the block without :meth:`commit` (an exception, SIGINT) removes the staging
+    folder and leaves ``out`` as it was.
+    """
+
+    def __init__(self, out: str | Path, flag: str = "--out") -> None:
+        self.out = check_output_folder(out, flag)
+        self.flag = flag
+        self.staging: Path | None = None
+        self._lock = None
+        self.committed: list[Path] = []
+
+    # -- lock and staging -------------------------------------------------------------
+    def open(self) -> RunFolder:
+        self.out.mkdir(parents=True, exist_ok=True)
+        lock = open(self.out / LOCK_NAME, "a+")  # noqa: SIM115 (held until close)
+        try:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            lock.close()
+            if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise OutputError(
+                    f"{self.flag} {str(self.out)!r} is in use by another run (it holds "
+                    f"{LOCK_NAME}); wait for it to finish or choose another folder"
+                ) from None
+            raise
+        self._lock = lock
+        for old in self.out.glob(".staging-*"):  # left by a run that was killed
+            shutil.rmtree(old, ignore_errors=True)
+        self.staging = Path(tempfile.mkdtemp(dir=self.out, prefix=f".staging-{os.getpid()}-"))
+        return self
+
+    def close(self) -> None:
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+        if self._lock is not None:
+            fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
+            self._lock.close()
+            self._lock = None
+
+    def __enter__(self) -> RunFolder:
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def staged(self, name: str) -> Path:
+        """Where to write the file ``name`` of this run before the commit."""
+        if self.staging is None:
+            raise RuntimeError("RunFolder is not open")
+        if Path(name).name != name or name.startswith("."):
+            raise ValueError(f"name must be a plain file name, got {name!r}")
+        return self.staging / name
+
+    def staged_files(self) -> list[Path]:
+        """The files staged so far, sorted by name."""
+        return sorted(p for p in self.staging.iterdir() if p.is_file())
+
+    # -- commit ---------------------------------------------------------------------
+    def commit(self, last: tuple[str, ...] = ("summary.md", MANIFEST_NAME)) -> list[Path]:
+        """Move every staged file into the folder, the files ``last`` at the end.
+
+        The files of the previous run that this run does not rewrite (read from the old
+        ``summary.json``) are removed, so nothing of an older run looks current.
+        Returns the final paths in the order they were placed.
+        """
+        names = [p.name for p in self.staged_files()]
+        order = [n for n in names if n not in last] + [n for n in last if n in names]
+        with signals_blocked():
+            marker = self.out / INCOMPLETE_NAME
+            atomic_write_text(
+                marker,
+                "A run of the workbench is placing its files here, or was killed while "
+                "doing so: the files in this folder may come from different runs.\n",
+            )
+            for stale in previous_run_files(self.out):
+                if stale not in names:
+                    with contextlib.suppress(FileNotFoundError):
+                        (self.out / stale).unlink()
+            placed = []
+            for name in order:
+                os.replace(self.staging / name, self.out / name)
+                placed.append(self.out / name)
+            _fsync_dir(self.out)
+            marker.unlink()
+            _fsync_dir(self.out)
+        self.committed = placed
+        return placed
+
+
+def previous_run_files(out: Path) -> list[str]:
+    """Names of the files that the last complete run in ``out`` listed in its summary."""
+    import json
+
+    try:
+        data = json.loads((out / MANIFEST_NAME).read_text(encoding="utf-8"))
+        files = [f["name"] for f in data["run"]["files"]] + [MANIFEST_NAME]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    return [n for n in files if isinstance(n, str) and Path(n).name == n and n != LOCK_NAME]
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def file_entries(paths) -> list[dict]:
+    """``[{"name", "bytes", "sha256"}]`` for the files ``paths``."""
+    return [{"name": p.name, "bytes": p.stat().st_size, "sha256": sha256(p)} for p in paths]
+
+
+def manifest_markdown(run: dict | None) -> str:
+    """The Markdown section of the summary that lists a run's files and their SHA-256."""
+    if not run:
+        return ""
+    lines = [
+        "",
+        "## This run",
+        "",
+        f"Workbench {run['version']}, finished {run['time']}. "
+        "The scenario is in summary.json (`scenario`).",
+        "",
+        "| file | bytes | SHA-256 |",
+        "|---|---:|---|",
+    ]
+    lines += [f"| {f['name']} | {f['bytes']} | `{f['sha256']}` |" for f in run["files"]]
+    return "\n".join(lines) + "\n"
