@@ -138,7 +138,8 @@ def test_any_alpha_in_unit_interval_builds_a_dpp_problem(alpha, steps):
     high=st.floats(allow_nan=False, allow_infinity=True),
 )
 def test_bounds_order_property(low, high):
-    if low == math.inf or high == -math.inf:
+    # Both sides infinite bounds nothing and is refused: "no bound" is None.
+    if low == math.inf or high == -math.inf or (math.isinf(low) and math.isinf(high)):
         with pytest.raises(ValueError, match="force_bounds"):
             build(force_bounds=(low, high))
     elif low <= high:
@@ -202,3 +203,126 @@ def test_infeasible_resolve_recovers_on_a_feasible_one():
     sol = tr.solve(start=0.1, end=0.2)
     assert np.all(np.isfinite(sol.q)) and np.all(np.isfinite(sol.u))
     assert np.max(np.abs(sol.u)) <= 6000.0 * (1 + 1e-7)
+
+
+@pytest.mark.parametrize(
+    ("argument", "value"),
+    [
+        ("force_bounds", (-math.inf, math.inf)),
+        ("force_bounds", (math.inf, math.inf)),
+        ("force_bounds", True),
+        ("force_bounds", "9"),
+        ("force_bounds", ("-9", "9")),
+        ("velocity_bounds", (-math.inf, math.inf)),
+        ("dt", "0.016"),
+        ("start", True),
+        ("steps", 25.0),
+        ("alpha", "0.5"),
+    ],
+)
+def test_open_both_sides_bools_and_strings_are_refused_by_name(argument, value):
+    with pytest.raises(ValueError, match=argument):
+        build(**{argument: value})
+
+
+@pytest.mark.parametrize(("field", "value"), [("mass", True), ("mass", "1000"), ("damping", "0")])
+def test_arm_refuses_bools_and_numeric_strings_as_type_errors(field, value):
+    kwargs = dict(mass=1000.0, damping=0.01, stiffness=20.0) | {field: value}
+    with pytest.raises(TypeError, match=field):
+        wb.Arm(**kwargs)
+
+
+# --------------------------------------------------------------------------------------
+# Scaling: extreme masses and steps solve, checked against exact optima
+# --------------------------------------------------------------------------------------
+def inertia_optimum(mass, distance, dt, steps):
+    r"""The exact discrete optimum of the midpoint DMOC rest-to-rest transfer of a pure
+    inertia (C = K = 0), derived by hand, with the continuous Gramian optimum J_c.
+
+    With node momenta :math:`p_{k+1} = p_k + h u_k` (:math:`p_0 = p_N = 0`) the midpoint
+    equations make :math:`q_N - q_0` the trapezoid integral of the piecewise-linear
+    :math:`p/M`, which is exact. The discrete problem is the continuous one restricted
+    to piecewise-constant controls: :math:`\min \tfrac12 h\|u\|^2` s.t.
+    :math:`\sum u_k = 0`, :math:`h^2 \sum_k (N/2 - k - \tfrac12) u_k = M D`. Its solution
+    is :math:`u_k = \lambda (N/2 - k - \tfrac12)` with
+    :math:`\lambda = 12 M D / (h^2 N (N^2 - 1))`, so the cost is
+    :math:`J_c\, N^2/(N^2 - 1)` and the peak :math:`6 M D / (h^2 N (N + 1))`.
+    """
+    from workbench.reference.arm import min_energy_cost
+
+    J_c = min_energy_cost(wb.Arm(mass), 0.0, 0.0, distance, 0.0, steps * dt)
+    return J_c * steps**2 / (steps**2 - 1), 6 * mass * distance / (dt**2 * steps * (steps + 1))
+
+
+def test_inertia_optimum_formula_matches_the_closed_form_continuous_cost():
+    # J_c = 6 M^2 D^2 / T^3 for the rest-to-rest double integrator: checks the reference.
+    J, _ = inertia_optimum(2.0, 0.5, 0.1, 10)
+    assert math.isclose(J * (100 - 1) / 100, 6 * 4.0 * 0.25 / 1.0**3, rel_tol=1e-10)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    log_mass=st.floats(-3.0, 12.0),
+    log_dt=st.floats(-7.0, 0.0),
+    steps=st.integers(2, 40),
+    distance=st.floats(0.01, 1.0),
+    factor=st.sampled_from([1.01, 2.0, 10.0, 100.0, None]),
+)
+def test_scaled_dmoc_solves_extreme_arms_to_the_exact_optimum(
+    log_mass, log_dt, steps, distance, factor
+):
+    mass, dt = 10.0**log_mass, 10.0**log_dt
+    J, peak = inertia_optimum(mass, distance, dt, steps)
+    bound = None if factor is None else factor * peak
+    tr = wb.build_dmoc(wb.Arm(mass), 0.2, 0.2 + distance, steps, dt, force_bounds=bound)
+    sol = tr.solve()
+    # The bound lies above the unconstrained peak, so the optimum is the unbounded one.
+    assert math.isclose(sol.cost, J, rel_tol=1e-6), (sol.cost, J)
+    assert math.isclose(np.max(np.abs(sol.u)), peak, rel_tol=1e-5)
+    if bound is not None:
+        assert np.max(np.abs(sol.u)) <= bound * (1 + 1e-7)
+    assert sol.q[0] == pytest.approx(0.2, abs=1e-9) and sol.q[-1] == pytest.approx(
+        0.2 + distance, abs=1e-9
+    )
+
+
+def _tight(tr):
+    """Solve the readable, unscaled problem directly at tight tolerances."""
+    tr.problem.solve(
+        solver="CLARABEL", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12, tol_ktratio=1e-10
+    )
+    assert tr.problem.status == "optimal"
+    return float(tr.problem.value), np.array(tr.u.value)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    log_mass=st.floats(-3.0, 12.0),
+    log_dt=st.floats(-7.0, 0.0),
+    omega_T=st.floats(0.0, 4.0),
+    damping_T=st.floats(0.0, 1.0),
+    alpha=st.sampled_from([0.0, 0.5, 1.0]),
+)
+def test_scaled_dmoc_of_a_stiff_damped_arm_matches_its_unit_twin(
+    log_mass, log_dt, omega_T, damping_T, alpha
+):
+    """A transfer of an extreme arm equals, in units of D, T, F, the transfer of an O(1)
+    arm, which is well-conditioned and is solved unscaled at tight tolerance."""
+    steps, D = 20, 0.3
+    mass, dt = 10.0**log_mass, 10.0**log_dt
+    T = steps * dt
+    arm = wb.Arm(mass, damping=mass * damping_T / T, stiffness=mass * (omega_T / T) ** 2)
+    F = D * (arm.mass / T**2 + arm.damping / T + arm.stiffness)
+    sol = wb.build_dmoc(arm, 0.0, D, steps, dt, alpha=alpha).solve()
+    # The twin: D = T = 1 and M + C + K = 1, so its own scales are all 1.
+    twin = wb.Arm(mass * D / (T**2 * F), arm.damping * D / (T * F), arm.stiffness * D / F)
+    J1, u1 = _tight(wb.build_dmoc(twin, 0.0, 1.0, steps, 1.0 / steps, alpha=alpha))
+    np.testing.assert_allclose(sol.u / F, u1, rtol=1e-5, atol=1e-6 * np.max(np.abs(u1)))
+    assert math.isclose(sol.cost / (T * F**2), J1, rel_tol=1e-5)
+
+
+def test_infeasible_hint_reports_the_unbounded_peak_force():
+    tr = build(force_bounds=1000.0)
+    with pytest.raises(wb.InfeasibleError, match="peaks at") as info:
+        tr.solve()
+    assert "force_bounds" in info.value.hint

@@ -622,11 +622,19 @@ def build_dmoc(
     force_bounds = _pair("force_bounds", force_bounds)
     velocity_bounds = _pair("velocity_bounds", velocity_bounds)
     M, C, K = float(arm.mass), float(arm.damping), float(arm.stiffness)
-    sc = transfer_scales(arm, *values.values(), duration=N * h)
-    if not all(math.isfinite(x) and x > 0 for x in (sc.distance, sc.time, sc.force)):
+    try:
+        sc = transfer_scales(arm, *values.values(), duration=N * h)
+        # The dimensionless solution is O(1) to O(N^2): keep a margin of 1e8 to overflow.
+        finite_scales = all(
+            math.isfinite(1e8 * x) and x > 0 for x in (sc.distance, sc.time, sc.force, sc.cost)
+        )
+    except OverflowError:
+        finite_scales = False
+    if not finite_scales:
         raise ValueError(
-            f"dt = {h:g} with steps = {N} and this arm gives a force scale "
-            f"{sc.force:g} that is not a finite positive number; check their units"
+            "start, end, v_start, v_end, dt and steps with this arm give a transfer whose "
+            "force or cost overflows a float (force scale D (M/T^2 + C/T + K), cost scale "
+            "T F^2); check their units"
         )
 
     params = {name: cp.Parameter(name=name, value=value) for name, value in values.items()}

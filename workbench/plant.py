@@ -67,7 +67,13 @@ import scipy.sparse as sp
 
 from . import _validate as check
 from .errors import ArgumentTypeError
-from .galerkin import ReactionDiffusion, check_project_budget, modal_model, zoh_factor
+from .galerkin import (
+    MAX_EXPONENT,
+    ReactionDiffusion,
+    check_project_budget,
+    modal_model,
+    zoh_factor,
+)
 
 INTEGRATORS = ("eigh", "expm")
 MIN_NODES = 5
@@ -175,8 +181,10 @@ class _Plant:
         if s.ndim != 1:
             raise ValueError(f"s must be one state of shape ({self.dim},), got {s.shape}")
         u = check.finite("u", u)
-        q = float(self.pde.check_position("q", q))
-        return self._step(s, u, q)
+        q = self.pde.check_position("q", q)
+        if q.ndim != 0:
+            raise ValueError(f"q must be a single position, got shape {q.shape}")
+        return self._step(s, u, float(q))
 
     def run(self, f: Callable, u, positions) -> PlantRun:
         r"""Simulate from the profile ``f`` with inputs ``u`` (T,) held over each step.
@@ -296,6 +304,11 @@ class FiniteElementPlant(_Plant):
         self.pde = pde
         self.dt = check.positive("dt", dt)
         check.integer_in_range("n_nodes", n_nodes, MIN_NODES, MAX_NODES)
+        if pde.eta * self.dt > MAX_EXPONENT:  # every eigenvalue of the grid is <= eta
+            raise ValueError(
+                f"dt = {self.dt:g} with eta = {pde.eta:g} gives eta dt = {pde.eta * self.dt:.3g}"
+                f" > {MAX_EXPONENT:g}, where exp(A dt) overflows; lower dt or eta"
+            )
         check.one_of("integrator", integrator, INTEGRATORS)
         self.n_nodes = self.dim = int(n_nodes)
         self.integrator = integrator
