@@ -1,19 +1,26 @@
 """The command line: help text, scenario overrides, TOML loading and the main job."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from dataclasses import fields
+from pathlib import Path
 
 import pytest
 
 import workbench as wb
-from workbench.__main__ import build_parser, main, scenario_from_args
+from workbench.__main__ import build_parser, main, normalize_argv, scenario_from_args
+from workbench.outputs import INCOMPLETE_NAME, RunFolder, sha256
 from workbench.scenario import Scenario
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _args(*argv):
-    return build_parser().parse_args(["reproduce", *argv])
+    return build_parser().parse_args(normalize_argv(["reproduce", *argv]))
 
 
 def test_help_lists_every_scenario_field():
@@ -61,7 +68,8 @@ def test_bad_overrides_name_the_field(argv, field, capsys):
 
 def test_reproduce_writes_figures_and_summary(tmp_path):
     out = tmp_path / "out"
-    assert main(["reproduce", "--out", str(out), "--steps", "12", "--no-progress"]) == 0
+    argv = ["reproduce", "--out", str(out), "--steps", "12", "--no-progress"]
+    assert main([*argv, "--u-bounds", "-9,9", "--x-bounds", "-1,2"]) == 0
     for name in (
         "fig2_dmoc_transfer.png",
         "dmoc_energy.png",
@@ -80,3 +88,121 @@ def test_reproduce_writes_figures_and_summary(tmp_path):
     }
     for run in summary["runs"].values():
         assert run["max_abs_input"] <= 9.0 + 1e-7
+    # The manifest: every other file of the run with its SHA-256, the version, the time.
+    manifest = summary["run"]
+    on_disk = {p.name for p in out.iterdir() if not p.name.startswith(".")}
+    assert {f["name"] for f in manifest["files"]} == on_disk - {"summary.json"}
+    for f in manifest["files"]:
+        assert f["sha256"] == sha256(out / f["name"]), f["name"]
+    assert manifest["version"] == wb.__version__ and manifest["time"].endswith("+00:00")
+    assert summary["scenario"]["u_bounds"] == [-9.0, 9.0]
+    assert "fig3_profile.png" in (out / "summary.md").read_text()
+    assert not (out / INCOMPLETE_NAME).exists()
+
+
+def test_negative_values_work_as_the_help_shows_them():
+    sc = scenario_from_args(_args("--u-bounds", "-9,9", "--x-bounds", "-1,2", "--eta", "-0.5"))
+    assert sc.u_bounds == (-9.0, 9.0) and sc.x_bounds == (-1.0, 2.0) and sc.eta == -0.5
+    help_text = build_parser()._subparsers._group_actions[0].choices["reproduce"].format_help()
+    assert "-9,9" in help_text
+
+
+def _refused(capsys, *argv):
+    with pytest.raises(SystemExit) as info:
+        main(["reproduce", "--no-progress", "--steps", "2", *argv])
+    err = capsys.readouterr().err
+    assert info.value.code == 2
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert lines[0].startswith("usage: python -m workbench reproduce")  # reproduce's own
+    assert len(lines) == 2 and lines[1].startswith("python -m workbench reproduce: error:")
+    return lines[1]
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--mpc-solver", "GUROBI"], "--mpc-solver"),
+        (["--plant-resolution", "100000"], "--plant-resolution"),
+        (["--u-bounds", "-inf,inf"], "--u-bounds"),
+        (["--u-bounds=inf,inf"], "--u-bounds"),
+        (["--kappa", "True"], "--kappa"),
+        (["--steps", "0"], "--steps"),
+        (["--steps", "10000000"], "--steps"),
+        (["--out", ""], "--out must name a folder"),
+        (["--scenario", "no-such-file.toml"], "does not exist"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line_naming_the_flag(tmp_path, capsys, argv, expected):
+    assert expected in _refused(capsys, "--out", str(tmp_path / "o"), *argv)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv", [["--eta", "20"], ["--u-bounds=0,0"], ["--horizon", "1"]])
+def test_an_infeasible_start_is_refused_before_any_file(tmp_path, capsys, argv):
+    line = _refused(capsys, "--out", str(tmp_path / "o"), *argv)
+    assert "infeasible from the start" in line and "Hint" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_output_folder_problems_are_refused_before_any_file(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    assert "is a file" in _refused(capsys, "--out", str(tmp_path / "file"))
+    assert "not a file" in _refused(capsys, "--scenario", str(tmp_path))
+
+
+def test_an_unknown_toml_field_gets_a_suggestion(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text("u_bound = [-9.0, 9.0]\n")
+    assert "did you mean 'u_bounds'" in _refused(capsys, "--scenario", str(path))
+
+
+def test_an_internal_error_prints_one_line_and_points_at_debug(tmp_path, capsys, monkeypatch):
+    from workbench import report
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("something inside broke")
+
+    monkeypatch.setattr(report, "run_study", broken)
+    out = tmp_path / "o"
+    argv = ["reproduce", "--out", str(out), "--steps", "2", "--no-progress"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "--debug" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert [p.name for p in out.iterdir()] == [".workbench.lock"]  # nothing half-written
+    monkeypatch.setattr(report, "write_dmoc_figures", broken)  # fail sooner this time
+    assert main([*argv, "--debug"]) == 1
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_a_second_run_into_a_locked_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "o"
+    with RunFolder(out):
+        code = main(["reproduce", "--out", str(out), "--steps", "2", "--no-progress"])
+    assert code == 2
+    assert "in use by another run" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_run_leaves_the_folder_as_it_was(tmp_path, signum):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "fig3_profile.png").write_bytes(b"from an earlier run")
+    (out / "summary.json").write_text('{"earlier": true}')
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "workbench", "reproduce", "--out", str(out), "--no-progress"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    deadline = time.monotonic() + 120
+    while not list(out.glob(".staging-*/fig2_dmoc_transfer.png")):  # mid-run
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+        time.sleep(0.05)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode != 0 and b"Traceback" not in err
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".workbench.lock"}
+    assert after == before
