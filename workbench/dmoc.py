@@ -105,6 +105,11 @@ from .errors import ArgumentTypeError, InfeasibleError, SolveError
 
 #: Solver used for every DMOC problem.
 SOLVER = cp.CLARABEL
+#: Most steps of one DMOC transfer. Building and solving N = 5000 steps takes about 2 s
+#: (CVXPY's compilation grows with N), while α = ½ is already accurate to 1e-6 in the
+#: cost at N = 1000 (for a rigid arm the relative error is 1/(N² − 1)); longer transfers
+#: are refused.
+MAX_STEPS = 5000
 
 
 @dataclass(frozen=True)
@@ -581,7 +586,7 @@ def build_dmoc(
     start, end : float
         Positions :math:`q(0)` and :math:`q(T)`. Become parameters.
     steps : int
-        Number of steps :math:`N_d` ≥ 2.
+        Number of steps :math:`N_d`, from 2 to :data:`MAX_STEPS` (5000).
     dt : float
         Time step :math:`h` > 0. The transfer lasts :math:`T = N_d h`.
     alpha : float
@@ -613,7 +618,7 @@ def build_dmoc(
     if not isinstance(arm, Arm):
         raise ArgumentTypeError(f"arm must be an Arm, got {type(arm).__name__}")
     alpha = check.in_interval("alpha", alpha, 0.0, 1.0)
-    N = check.integer_at_least("steps", steps, 2)
+    N = check.integer_in_range("steps", steps, 2, MAX_STEPS)
     h = check.positive("dt", dt)
     values = {
         name: check.finite(name, value)
@@ -755,6 +760,7 @@ def integrate(
     v0 = check.finite("v0", v0)
     h = check.positive("dt", dt)
     steps = check.integer_at_least("steps", steps, 1)
+    check.within_budget("steps", 4 * 8 * (steps + 1), f"{steps} steps of q, p, t and u")
     alpha = check.in_interval("alpha", alpha, 0.0, 1.0)
     u = _controls(u, steps)
     M, C, K = float(arm.mass), float(arm.damping), float(arm.stiffness)

@@ -107,7 +107,8 @@ class Scenario:
     Q, R : float
         MPC weights on :math:`\|x\|_{L^2}^2` and on :math:`u^2`.
     u_bounds, x_bounds : (float, float)
-        Hard input bounds (29c) and the point-state bounds (29d)–(29e).
+        Hard input bounds (29c) and the point-state bounds (29d)–(29e). Both sides
+        finite: an infinite side would silently drop a constraint of the study.
     constraint_point : float
         :math:`\zeta_c` of the point-state constraint :math:`r_w = \delta(\zeta - \zeta_c)`.
     slack_weight : float

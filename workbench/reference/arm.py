@@ -57,6 +57,8 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg
 
+from .. import _validate as check
+
 
 def state_space(mass: float, damping: float, stiffness: float) -> tuple[np.ndarray, np.ndarray]:
     """First-order matrices ``A`` (2, 2) and ``B`` (2, 1) of the arm in the state (q, q̇)."""
@@ -142,11 +144,18 @@ class MinimumEnergyTransfer:
 def _coefficients(arm) -> tuple[float, float, float]:
     """(M, C, K) of any object with ``mass``, ``damping`` and ``stiffness`` attributes."""
     try:
-        return float(arm.mass), float(arm.damping), float(arm.stiffness)
+        values = arm.mass, arm.damping, arm.stiffness
     except AttributeError:
         raise ValueError(
             f"arm must have mass, damping and stiffness attributes, got {arm!r}"
         ) from None
+    M, C, K = (
+        check.finite(f"arm.{n}", v)
+        for n, v in zip(("mass", "damping", "stiffness"), values, strict=True)
+    )
+    if M <= 0:
+        raise ValueError(f"arm.mass must be > 0, got {M!r}")
+    return M, C, K
 
 
 def min_energy_transfer(
@@ -158,9 +167,9 @@ def min_energy_transfer(
     :class:`workbench.Arm` (only those three numbers are read).
     """
     A, B = state_space(*_coefficients(arm))
-    x0 = np.array([q0, v0], dtype=float)
-    xT = np.array([qT, vT], dtype=float)
-    return MinimumEnergyTransfer(A, B, x0, xT, float(duration))
+    x0 = np.array([check.finite("q0", q0), check.finite("v0", v0)])
+    xT = np.array([check.finite("qT", qT), check.finite("vT", vT)])
+    return MinimumEnergyTransfer(A, B, x0, xT, check.positive("duration", duration))
 
 
 def min_energy_cost(arm, q0: float, v0: float, qT: float, vT: float, duration: float) -> float:
