@@ -277,28 +277,32 @@ def main(argv: list[str] | None = None) -> int:
     argv = normalize_argv(list(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)
     rep = _reproduce_parser(parser)
-    try:
-        sc, steps = preflight(args)
-    except BadInput as err:
-        rep.error(str(err))
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
+        try:
+            sc, steps = preflight(args)
+        except BadInput as err:
+            rep.error(" ".join(str(err).split()))
         written = reproduce(sc, Path(args.out), steps, progress=not args.no_progress)
         if args.save_scenario is not None:
             sc.save(args.save_scenario)
     except KeyboardInterrupt:
-        print("python -m workbench reproduce: interrupted; the output folder is unchanged",
-              file=sys.stderr)  # fmt: skip
+        print(
+            "python -m workbench reproduce: interrupted; the output folder holds the earlier "
+            "run or the whole of this one (see summary.json), never a mix",
+            file=sys.stderr,
+        )
         return 130
     except (ValueError, SolveError) as err:
-        print(f"python -m workbench reproduce: error: {_flag_message(str(err))}", file=sys.stderr)
+        message = " ".join(_flag_message(str(err)).split())  # one line
+        print(f"python -m workbench reproduce: error: {message}", file=sys.stderr)
         return 2
     except Exception as err:  # noqa: BLE001 (one line, not a traceback, for a user)
         if args.debug:
             traceback.print_exc()
         print(
-            f"python -m workbench reproduce: internal error: {type(err).__name__}: {err} "
-            "(run again with --debug for the traceback)",
+            f"python -m workbench reproduce: internal error: {type(err).__name__}: "
+            f"{' '.join(str(err).split())} (run again with --debug for the traceback)",
             file=sys.stderr,
         )
         return 1
