@@ -326,3 +326,18 @@ def test_infeasible_hint_reports_the_unbounded_peak_force():
     with pytest.raises(wb.InfeasibleError, match="peaks at") as info:
         tr.solve()
     assert "force_bounds" in info.value.hint
+
+
+@pytest.mark.parametrize(
+    ("mass", "dt", "factor"),
+    [(1e9, 0.016, None), (1e12, 0.016, None), (1000.0, 1e-6, None), (1000.0, 0.016, 10.0)],
+)
+def test_the_issue_s_false_infeasibilities_now_solve(mass, dt, factor):
+    """Reported infeasible before the QP was scaled: a heavy arm, a tiny step, and a force
+    bound 10x the one needed (while 2x and 100x solved)."""
+    steps, distance = 25, 0.2
+    J, peak = inertia_optimum(mass, distance, dt, steps)
+    arm = wb.Arm(mass)
+    bound = None if factor is None else factor * peak
+    sol = wb.build_dmoc(arm, 0.1, 0.3, steps, dt, force_bounds=bound).solve()
+    assert math.isclose(sol.cost, J, rel_tol=1e-6)
