@@ -88,20 +88,12 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 def reproduce(sc: Scenario, out: Path, steps: int, progress: bool = True) -> list[Path]:
     """Run the study for ``sc`` and write every figure and the summary into ``out``."""
     from . import report
-    from .plots import study as plots
 
     out.mkdir(parents=True, exist_ok=True)
     written = report.write_dmoc_figures(sc, out)
     result = report.run_study(sc, steps=steps, progress=progress)
     summary = report.comparison(result)
-    h = result.switching
-    figures = {
-        "fig3_profile.png": plots.plot_profile(h),
-        "fig4_input.png": plots.plot_input(h, sc.u_bounds),
-        "fig5_arm.png": plots.plot_arm(h, sc.positions),
-        "constraint.png": plots.plot_constraint(h, sc.x_bounds, sc.constraint_point),
-        "comparison.png": plots.plot_comparison(summary),
-    }
+    figures = report.study_figures(result, summary)
     for name, fig in figures.items():
         fig.savefig(out / name, dpi=120)
         written.append(out / name)

@@ -1,14 +1,24 @@
 """The paper's simulation study as a reproducible report (the workbench's main job).
 
 :func:`run_study` runs the switching policy and the actuator fixed at each prespecified
-position on the same scenario; :func:`summarize` turns a run into the numbers the
-summary reports; :func:`write_report` writes the figures and the Markdown/JSON summary.
+position on the same scenario, and, for the fair comparison, the switching policy from
+every other start position too; :func:`summarize` turns a run into the numbers the
+summary reports; :func:`comparison` gathers them and :func:`explain` writes the
+summary's text from them, so that no sentence of ``summary.md`` can go stale;
+:func:`write_summary` writes the Markdown/JSON summary.
+
+Does moving pay? A fixed run at :math:`p` starts with the actuator already at
+:math:`p`. So the fair question is, for every start position :math:`p`: the switching
+policy starting at :math:`p` against the actuator staying at :math:`p`
+(``summary["fair"]``). Comparing the switching run from 0.1 with the actuator fixed at
+0.5 mixes two start positions.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -20,33 +30,69 @@ from .policy import Study, simulate
 from .reference.arm import euler, min_energy_transfer
 from .scenario import Scenario
 
-#: Fig. 2's transfer: the first two prespecified positions, at rest at both ends.
-FIG2_TRANSFER = (0.1, 0.3)
+#: Relative difference below which a predicted cost "matches" the closed-loop cost.
+PREDICTION_TOLERANCE = 0.01
 
 
 @dataclass(frozen=True)
 class StudyResult:
-    """The switching run and one fixed-actuator run per prespecified position."""
+    """The switching run, one fixed-actuator run per position, and the fair comparison.
+
+    ``from_start[p]`` is the switching policy started at ``p`` (the scenario's own run
+    ``switching`` under its ``start_position``); it is empty when the study was run with
+    ``fair=False``.
+    """
 
     scenario: Scenario
     steps: int
     switching: History
     fixed: dict[float, History]
+    from_start: dict[float, History] = field(default_factory=dict)
 
 
-def run_study(scenario: Scenario, steps: int = 250, progress: bool = False) -> StudyResult:
-    """Run the switching policy and every fixed position for ``steps`` samples."""
+def _study_at(base: Study, start: float) -> Study:
+    """The study of ``base.scenario`` with the arm starting at ``start``.
+
+    The model, the MPC, the plant and the transfer table do not depend on the start
+    position, so the new study re-uses the ones ``base`` has built.
+    """
+    sc = dataclasses.replace(base.scenario, start_position=start)
+    study = Study(sc)
+    for name in ("model", "mpc", "plant", "table"):
+        vars(study)[name] = getattr(base, name)  # fills the cached properties
+    return study
+
+
+def run_study(
+    scenario: Scenario, steps: int = 250, progress: bool = False, fair: bool = True
+) -> StudyResult:
+    """Run the switching policy and every fixed position for ``steps`` samples.
+
+    With ``fair`` (the default) the switching policy also runs from every other
+    prespecified position, so that each start position has its switching run and its
+    fixed run (:attr:`StudyResult.from_start`).
+    """
     study = Study(scenario)
-    runs = ["switching", *scenario.positions]
+    p0 = scenario.start_position
+    others = [p for p in scenario.positions if p != p0] if fair else []
+    runs = ["switching", *scenario.positions, *(("from", p) for p in others)]
     bar = tqdm(runs, desc="paper study", disable=not progress)
-    switching, fixed = None, {}
+    switching, fixed, from_start = None, {}, {}
     for run in bar:
-        bar.set_postfix_str("switching" if run == "switching" else f"fixed at {run:g}")
         if run == "switching":
+            bar.set_postfix_str(f"switching from {p0:g}")
             switching = simulate(scenario, steps, "switching", study=study)
+        elif isinstance(run, tuple):
+            bar.set_postfix_str(f"switching from {run[1]:g}")
+            s = _study_at(study, run[1])
+            from_start[run[1]] = simulate(s.scenario, steps, "switching", study=s)
         else:
+            bar.set_postfix_str(f"fixed at {run:g}")
             fixed[run] = simulate(scenario, steps, "fixed", position=run, study=study)
-    return StudyResult(scenario, steps, switching, fixed)
+    if fair:
+        from_start[p0] = switching
+        from_start = {p: from_start[p] for p in scenario.positions}
+    return StudyResult(scenario, steps, switching, fixed, from_start)
 
 
 def summarize(hist: History, scenario: Scenario) -> dict:
@@ -59,6 +105,7 @@ def summarize(hist: History, scenario: Scenario) -> dict:
         "max_abs_input": hist.max_abs_input,
         "input_bound": max(abs(b) for b in scenario.u_bounds),
         "worst_violation": hist.worst_violation(scenario.x_bounds),
+        "max_slack": float(np.max(hist.slack)) if hist.slack.size else 0.0,
         "final_l2_norm": float(hist.l2_norm[-1]),
         "decisions": len(hist.decisions),
         "moves": moves,
@@ -66,53 +113,283 @@ def summarize(hist: History, scenario: Scenario) -> dict:
     }
 
 
+def first_prediction(hist: History) -> dict | None:
+    """The first decision's prediction for its choice, against the closed loop.
+
+    ``predicted`` is :math:`J_{mmpc}` of the chosen candidate (the MPC's optimal value,
+    the dual-mode infinite tail included); ``closed_loop`` is the run's cost. They
+    compare when the decision is at t = 0 and no later move follows (``later_moves``).
+    """
+    if not hist.decisions:
+        return None
+    d = hist.decisions[0]
+    chosen = next(c for c in d.candidates if c.position == d.choice)
+    later = sum(1 for e in hist.decisions[1:] if e.moves)
+    return {
+        "time": d.time,
+        "from": d.current,
+        "to": d.choice,
+        "predicted": chosen.mpc_cost,
+        "closed_loop": hist.cost,
+        "relative_difference": (hist.cost - chosen.mpc_cost) / hist.cost,
+        "later_moves": later,
+        "candidates": {
+            c.position: c.mpc_cost if c.feasible else float("inf") for c in d.candidates
+        },
+    }
+
+
+def unstable_nodes(scenario: Scenario, study: Study | None = None) -> list[dict]:
+    """Prespecified positions on a node of an unstable mode (Remark 1 of the paper).
+
+    One row per position :math:`p` and unstable mode :math:`n` with
+    :math:`\\phi_n(p) = 0`: the actuator at :math:`p` cannot steer that mode. ``content``
+    is the initial profile's coordinate in that mode, relative to its norm.
+    """
+    study = study if study is not None else Study(scenario)
+    model = study.model
+    x0 = model.project(scenario.initial_condition)
+    scale = float(np.linalg.norm(x0)) or 1.0
+    rows = []
+    slow = np.arange(model.n_modes)[model.slow]
+    for p in scenario.positions:
+        b = model.input_vector(p)
+        for n in slow:
+            if abs(b[n]) < 1e-9:
+                rows.append({"position": p, "mode": int(n), "content": float(x0[n] / scale)})
+    return rows
+
+
 def comparison(result: StudyResult) -> dict:
-    """Summaries of every run, the best fixed position, and why switching wins or not."""
+    """Every run's numbers, the fair comparison, the predictions, and the summary text."""
     sc = result.scenario
     runs = {"switching": summarize(result.switching, sc)}
     for p, h in result.fixed.items():
         runs[f"fixed {p:g}"] = summarize(h, sc)
     best_p = min(result.fixed, key=lambda p: result.fixed[p].cost)
-    best, sw = result.fixed[best_p].cost, result.switching.cost
-    p0 = sc.start_position
-    stay = result.fixed[p0].cost
-    lines = [
-        f"Against never moving from the start position {p0:g} (cost {stay:.4g}), the "
-        f"switching policy's closed-loop cost {sw:.4g} is "
-        + (f"{stay / sw:.3g} times lower." if sw < stay else "not lower.")
-    ]
-    if sw < best:
-        lines.append(
-            f"It is also below the best fixed position ({best_p:g}: {best:.4g}), by "
-            f"{100 * (best - sw) / best:.2g} %."
+    fair = []
+    for p, h in result.from_start.items():
+        s = summarize(h, dataclasses.replace(sc, start_position=p))
+        fair.append(
+            {
+                "start": p,
+                "switching_cost": h.cost,
+                "fixed_cost": result.fixed[p].cost,
+                "ratio": result.fixed[p].cost / h.cost,
+                "path": [p] + [m["to"] for m in s["moves"]],
+                "moves": s["moves"],
+            }
         )
-    else:
-        lines.append(
-            f"It is not below the best fixed position ({best_p:g}: {best:.4g}). A fixed "
-            f"run starts with the actuator already at its position, while the switching "
-            f"run starts at {p0:g} and must get there: its cost counts the samples in "
-            "transit, and the policy (30) is greedy, scoring each candidate by the MPC cost "
-            "the 15-mode model predicts over one horizon from where the arm is, plus the "
-            "transfer cost. "
-            + (
-                f"At {best_p:g} the actuator sits on a node of an unstable mode "
-                "(Remark 1); the symmetric initial profile has no content in that mode, so "
-                "a run that starts there never needs to reach it, but an arm that travels "
-                "there excites it on the way and must cancel it before it arrives."
-                if _on_unstable_node(sc, best_p)
-                else ""
-            )
-        )
-    verdict = " ".join(lines)
-    return {
+    predictions = []
+    runs_by_start = result.from_start or {sc.start_position: result.switching}
+    for h in runs_by_start.values():
+        pred = first_prediction(h)
+        if pred is not None:
+            predictions.append(pred)
+    summary = {
         "scenario": asdict(sc),
         "first_decision_by_weight": first_decision_by_weight(result.switching),
         "steps": result.steps,
         "time": result.steps * sc.dt,
         "runs": runs,
         "best_fixed_position": best_p,
-        "verdict": verdict,
+        "fair": fair,
+        "predictions": predictions,
+        "unstable_nodes": unstable_nodes(sc),
     }
+    summary["verdict"] = explain(summary)
+    return summary
+
+
+def binding_run(result: StudyResult) -> tuple[str, History] | None:
+    """A fixed run in which the point constraint binds (its slack is active).
+
+    The actuator left at the start position if the constraint binds there (in the
+    paper's study: fixed at 0.1, whose x(0.41) reaches -1.08), else the fixed run with
+    the largest slack; ``None`` if no fixed run needs slack. The constraint figure shows
+    it beside the switching run.
+    """
+    p0 = result.scenario.start_position
+    if p0 in result.fixed and np.max(result.fixed[p0].slack) > 0:
+        return f"actuator fixed at {p0:g} (never moving)", result.fixed[p0]
+    p = max(result.fixed, key=lambda p: float(np.max(result.fixed[p].slack)))
+    h = result.fixed[p]
+    return (f"actuator fixed at {p:g}", h) if np.max(h.slack) > 0 else None
+
+
+def study_figures(result: StudyResult, summary: dict, log: bool = True) -> dict:
+    """Figs. 3–5, the constraint and the comparison of a study, by their file names."""
+    from .plots import study as plots
+
+    sc, h = result.scenario, result.switching
+    binding = binding_run(result)
+    return {
+        "fig3_profile.png": plots.plot_profile(h),
+        "fig4_input.png": plots.plot_input(h, sc.u_bounds),
+        "fig5_arm.png": plots.plot_arm(h, sc.positions),
+        "constraint.png": plots.plot_constraint(
+            h,
+            sc.x_bounds,
+            sc.constraint_point,
+            label=f"switching policy from {sc.start_position:g}",
+            binding=binding[1] if binding else None,
+            binding_label=binding[0] if binding else "",
+        ),
+        "comparison.png": plots.plot_comparison(summary, log=log),
+    }
+
+
+def _path(path) -> str:
+    return " → ".join(f"{p:g}" for p in path)
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.4g}"
+
+
+def explain(summary: dict) -> str:
+    """The summary's text, written from the numbers in ``summary`` alone.
+
+    Four paragraphs: does moving pay (the fair comparison); the best fixed run and the
+    start-position effect; how well the policy's predicted costs matched the closed
+    loop; Remark 1, if a prespecified position sits on a node of an unstable mode.
+    """
+    sc = summary["scenario"]
+    n_modes, p0 = sc["n_modes"], sc["start_position"]
+    runs, best_p = summary["runs"], summary["best_fixed_position"]
+    sw = runs["switching"]["cost"]
+    stay = runs[f"fixed {p0:g}"]["cost"]
+    best = runs[f"fixed {best_p:g}"]["cost"]
+    paragraphs = []
+
+    fair = summary.get("fair") or []
+    if fair:
+        pays = [r for r in fair if r["switching_cost"] < r["fixed_cost"] * (1 - 1e-9)]
+        worse = [r for r in fair if r["switching_cost"] > r["fixed_cost"] * (1 + 1e-9)]
+        still = [r for r in fair if not r["moves"] and r not in pays and r not in worse]
+        text = [
+            "**Does moving pay?** For each start position, the switching policy "
+            "against the actuator staying there (the table above)."
+        ]
+        if pays:
+            lo, hi = min(r["ratio"] for r in pays), max(r["ratio"] for r in pays)
+            starts = ", ".join(f"{r['start']:g}" for r in pays)
+            text.append(
+                f"Moving pays from {len(pays)} of {len(fair)} start positions ({starts}): "
+                + (
+                    f"the cost is {lo:.3g} times lower"
+                    if len(pays) == 1
+                    else f"the cost is {lo:.3g} to {hi:.3g} times lower"
+                )
+                + " than staying."
+            )
+        if still:
+            starts = ", ".join(f"{r['start']:g}" for r in still)
+            text.append(f"From {starts} the policy never moves, so its run is the fixed one.")
+        for r in worse:
+            text.append(
+                f"From {r['start']:g} moving does not pay: the policy's path "
+                f"{_path(r['path'])} costs {_fmt(r['switching_cost'])}, "
+                f"{100 * (r['switching_cost'] / r['fixed_cost'] - 1):.2g} % more than "
+                f"staying ({_fmt(r['fixed_cost'])})."
+            )
+        paragraphs.append(" ".join(text))
+    else:
+        paragraphs.append(
+            f"Against never moving from the start position {p0:g} (cost {_fmt(stay)}), the "
+            f"switching policy's closed-loop cost {_fmt(sw)} is "
+            + (f"{stay / sw:.3g} times lower." if sw < stay else "not lower.")
+        )
+
+    first = next((q for q in summary.get("predictions", []) if q["from"] == p0), None)
+    if best_p != p0 and best < sw:
+        text = [
+            f"**The start position.** The cheapest run of all is the actuator fixed at "
+            f"{best_p:g} ({_fmt(best)}), below the switching run from {p0:g} ({_fmt(sw)}). "
+            f"That compares two start positions: the fixed run starts with the actuator "
+            f"already at {best_p:g}, the switching run starts at {p0:g}."
+        ]
+        if first is not None and first["time"] == 0:
+            going = first["candidates"].get(best_p)
+            if going is not None and np.isfinite(going):
+                text.append(
+                    f"At its first decision the policy predicted that going from {p0:g} to "
+                    f"{best_p:g} would cost {_fmt(going)}, against {_fmt(first['predicted'])} "
+                    f"for {first['to']:g}, its choice: "
+                    + (
+                        "so it was right not to go there."
+                        if going > first["predicted"]
+                        else "yet it chose otherwise (the transfer cost decided)."
+                    )
+                )
+            elif going is not None:
+                text.append(
+                    f"At its first decision the MPC along the transfer from {p0:g} to "
+                    f"{best_p:g} was infeasible."
+                )
+        paragraphs.append(" ".join(text))
+    elif best_p != p0 or sw <= best:
+        paragraphs.append(
+            f"**The start position.** The switching run from {p0:g} ({_fmt(sw)}) is at or "
+            f"below every fixed position (the best: {best_p:g}, {_fmt(best)})."
+        )
+
+    preds = [q for q in summary.get("predictions", []) if q["time"] == 0 and not q["later_moves"]]
+    if preds:
+        worst = max(abs(q["relative_difference"]) for q in preds)
+        items = ", ".join(
+            f"{_fmt(q['predicted'])} → {_fmt(q['closed_loop'])} "
+            + (
+                f"({q['from']:g} to {q['to']:g})"
+                if q["to"] != q["from"]
+                else f"(staying at {q['from']:g})"
+            )
+            for q in preds
+        )
+        text = (
+            f"**Predicted against closed-loop costs.** The policy (30) scores each candidate "
+            f"by the cost the {n_modes}-mode MPC predicts from where the arm is, over its "
+            f"horizon and the dual-mode tail after it. For the choice of each first decision "
+            f"the prediction and the closed loop on the high-fidelity plant, over "
+            f"{summary['steps']} samples: {items}"
+        )
+        if worst <= PREDICTION_TOLERANCE:
+            text += (
+                f". They agree to {100 * worst:.2g} %. So the greedy one-horizon scoring "
+                "predicts what a choice will cost: it is not what makes a switching run "
+                "cost more than a fixed one."
+            )
+        else:
+            text += (
+                f". They differ by up to {100 * worst:.2g} %: the predictions do not tell the "
+                "closed-loop cost here (a short run, model error, or slack the plan paid for)."
+            )
+        paragraphs.append(text)
+
+    for row in summary.get("unstable_nodes", []):
+        p, n = row["position"], row["mode"]
+        text = (
+            f"**Remark 1.** At {p:g} the actuator sits on a node of the unstable mode "
+            f"φ{_sub(n)} (φ{_sub(n)}({p:g}) = 0), so it cannot steer that mode."
+        )
+        if abs(row["content"]) < 1e-9:
+            text += (
+                f" The initial profile ({sc['initial_profile']}) has no φ{_sub(n)} content, so "
+                f"a run that starts at {p:g} never needs to steer it, and there {p:g} is a "
+                "cheap place to be. An arm that travels there from elsewhere excites "
+                f"φ{_sub(n)} on the way and must cancel it before it arrives."
+            )
+        else:
+            text += (
+                f" The initial profile has φ{_sub(n)} content ({row['content']:.3g} of its "
+                "norm), which an actuator held there leaves to grow."
+            )
+        paragraphs.append(text)
+    return "\n\n".join(paragraphs)
+
+
+def _sub(n: int) -> str:
+    return str(n).translate(str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉"))
 
 
 #: Transfer-cost weights for the "what if" table of the first decision.
@@ -140,33 +417,49 @@ def first_decision_by_weight(hist: History, weights=WEIGHT_SWEEP) -> list[dict]:
     return rows
 
 
-def _on_unstable_node(sc: Scenario, p: float) -> bool:
-    """Whether some unstable mode's eigenfunction vanishes at ``p`` (Remark 1)."""
-    model = Study(sc).model
-    return bool(np.any(np.abs(model.input_vector(p)[model.slow]) < 1e-9))
-
-
 def _markdown(summary: dict) -> str:
+    sc = summary["scenario"]
     lines = [
-        "# Paper study: switching policy versus a fixed actuator",
+        "# Paper study: does moving the actuator pay?",
         "",
-        f"{summary['steps']} samples ({summary['time']:g} time units). Cost is "
-        "Σ Q‖x‖²_L2 + R u² on the high-fidelity plant's state.",
+        f"{summary['steps']} samples ({summary['time']:g} time units), a "
+        f"{sc['n_modes']}-mode MPC on the high-fidelity plant ({sc['plant']}, "
+        f"{sc['plant_resolution']}), positions "
+        + ", ".join(f"{p:g}" for p in sc["positions"])
+        + f", transfer weight w = {sc['transfer_weight']:g}. Cost is "
+        "Σ Q‖x‖²_L2 + R u² on the plant's state.",
         "",
-        "| run | cost | max abs u | worst violation | final L2 norm | non-optimal MPC | moves |",
-        "|---|---:|---:|---:|---:|---:|---|",
+    ]
+    fair = summary.get("fair") or []
+    if fair:
+        lines += [
+            "| start p | switching policy from p | its cost | fixed at p | fixed / switching |",
+            "|---:|---|---:|---:|---:|",
+        ]
+        for r in fair:
+            lines.append(
+                f"| {r['start']:g} | {_path(r['path'])} | {r['switching_cost']:.6g} | "
+                f"{r['fixed_cost']:.6g} | {r['ratio']:.3g} |"
+            )
+        lines.append("")
+    lines += [
+        f"Every run of the scenario (the switching run starts at {sc['start_position']:g}):",
+        "",
+        "| run | cost | max abs u | worst violation | max slack | final L2 norm "
+        "| non-optimal MPC | moves |",
+        "|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for name, r in summary["runs"].items():
         moves = ", ".join(f"{m['from']:g}→{m['to']:g} at t={m['time']:.3g}" for m in r["moves"])
         lines.append(
             f"| {name} | {r['cost']:.6g} | {r['max_abs_input']:.4g} | "
-            f"{r['worst_violation']:.3g} | {r['final_l2_norm']:.3g} | "
-            f"{r['non_optimal_steps']} | {moves or '—'} |"
+            f"{r['worst_violation']:.3g} | {r.get('max_slack', 0.0):.3g} | "
+            f"{r['final_l2_norm']:.3g} | {r['non_optimal_steps']} | {moves or '—'} |"
         )
     lines += ["", summary["verdict"], ""]
     sweep = summary.get("first_decision_by_weight") or []
     if sweep:
-        w0 = summary["scenario"]["transfer_weight"]
+        w0 = sc["transfer_weight"]
         lines += [
             f"First decision for other transfer weights w (the run used w = {w0:g}):",
             "",
@@ -199,31 +492,51 @@ def write_summary(summary: dict, out: Path) -> tuple[Path, Path]:
 
 
 def fig2_transfer(scenario: Scenario):
-    """Fig. 2: the DMOC transfer 0.1 → 0.3 of the scenario's arm, with the continuous
-    minimum-energy optimum (:mod:`workbench.reference.arm`) overlaid."""
+    """Fig. 2: a DMOC transfer of the scenario's arm between its first two positions.
+
+    From ``positions[0]`` to ``positions[1]`` (0.1 → 0.3 in the paper's study; a single
+    position is held), rest to rest in :math:`N_d h`, with the continuous minimum-energy
+    optimum (:mod:`workbench.reference.arm`) overlaid.
+    """
     from .plots import dmoc as plots
 
     sc = scenario
     arm = Arm(mass=sc.arm_mass, damping=sc.arm_damping, stiffness=sc.arm_stiffness)
-    start, end = FIG2_TRANSFER
+    start, end = transfer_positions(sc)
     sol = build_dmoc(arm, start, end, steps=sc.dmoc_steps, dt=sc.dt, alpha=sc.alpha).solve()
     exact = min_energy_transfer(arm, start, 0.0, end, 0.0, sc.transfer_time)
-    t = np.linspace(0.0, sc.transfer_time, 201)
+    t = np.linspace(0.0, sc.transfer_time, 101)
     x = exact.state(t)
     reference = {"t": t, "q": x[:, 0], "v": x[:, 1], "u": exact.control(t)}
     title = (
-        f"Fig. 2: DMOC transfer {start:g} → {end:g}, N_d = {sc.dmoc_steps}, h = {sc.dt:g}, "
-        f"α = {sc.alpha:g}\narm M = {arm.mass:g}, C = {arm.damping:g}, K = {arm.stiffness:g}"
+        f"Fig. 2: DMOC transfer {start:g} → {end:g}, $N_d$ = {sc.dmoc_steps}, "
+        f"h = {sc.dt:g}, α = {sc.alpha:g}\narm M = {arm.mass:g}, C = {arm.damping:g}, "
+        f"K = {arm.stiffness:g}"
     )
     return plots.plot_transfer(sol, reference=reference, title=title)
 
 
+def transfer_positions(scenario: Scenario) -> tuple[float, float]:
+    """The transfer Fig. 2 shows: the scenario's first position to its second."""
+    p = scenario.positions
+    return (p[0], p[1]) if len(p) > 1 else (p[0], p[0])
+
+
+#: The oscillator of :func:`energy_figure`: unit mass, ω = 2π, undamped; step and steps.
+ENERGY_OSCILLATOR = {"mass": 1.0, "stiffness": (2 * np.pi) ** 2, "dt": 0.005, "steps": 10_000}
+
+
 def energy_figure():
-    """Why DMOC: the energy of the free flow of a unit oscillator (ω = 2π, ωh = 0.0314)
-    over 10⁴ steps (50 periods), variational integrators against explicit Euler."""
+    """Why DMOC: the energy error of the free flow of a unit oscillator.
+
+    Not the actuator arm (whose ωT ≈ 0.06 shows nothing in a transfer): a unit mass with
+    K = (2π)², so ω = 2π, undamped, h = 0.005 (ωh = 0.031), 10⁴ steps (50 periods);
+    variational integrators against explicit Euler.
+    """
     from .plots import dmoc as plots
 
-    osc, h, n = Arm(mass=1.0, stiffness=(2 * np.pi) ** 2), 0.005, 10_000
+    o = ENERGY_OSCILLATOR
+    osc, h, n = Arm(mass=o["mass"], stiffness=o["stiffness"]), o["dt"], o["steps"]
     t_free, q_vi, v_vi = integrate(osc, 1.0, 0.0, h, n, alpha=0.5)
     _, q_se, v_se = integrate(osc, 1.0, 0.0, h, n, alpha=0.0)
     _, q_eu, v_eu = euler(osc, 1.0, 0.0, h, n)
@@ -232,7 +545,12 @@ def energy_figure():
         "variational, α = 0": energy(osc, q_se, v_se),
         "explicit Euler": energy(osc, q_eu, v_eu),
     }
-    return plots.plot_energy(t_free, energies, title="Why DMOC: energy of the free flow")
+    omega = np.sqrt(osc.stiffness / osc.mass)
+    title = (
+        "Why DMOC: energy error of the free flow of a unit oscillator, not the arm\n"
+        f"M = 1, K = (2π)², ω = 2π, undamped; h = {h:g}, ωh = {omega * h:.3f}, {n:,} steps"
+    )
+    return plots.plot_energy(t_free, energies, title=title)
 
 
 def write_dmoc_figures(scenario: Scenario, out: Path) -> list[Path]:

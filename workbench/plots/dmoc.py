@@ -14,6 +14,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from .style import SLIDE_SIZE, finish
+
 
 def _figure_and_axes(fig: Figure | None, axes: Sequence[Axes] | None, n: int, size):
     if axes is not None:
@@ -60,18 +62,18 @@ def plot_transfer(
     -------
     Figure
     """
-    fig, (ax_q, ax_v, ax_u) = _figure_and_axes(fig, axes, 3, (6.4, 6.4))
-    ax_q.plot(sol.t, sol.q, "o-", ms=3, label=label)
-    ax_v.stairs(sol.v, sol.t, baseline=None, label=label)
+    fig, (ax_q, ax_v, ax_u) = _figure_and_axes(fig, axes, 3, SLIDE_SIZE)
+    ax_q.plot(sol.t, sol.q, "o-", ms=4, label=f"{label} nodes $q_k$")
+    ax_v.stairs(sol.v, sol.t, baseline=None, label=f"{label} $v_k$ over each step")
     ax_v.plot(
         [sol.t[0], sol.t[-1]],
         [sol.v_start, sol.v_end],
         "o",
         mfc="none",
         color="C0",
-        label="boundary velocity",
+        label="boundary velocities",
     )
-    ax_u.plot(sol.t_control, sol.u, "o-", ms=3, label=label)
+    ax_u.plot(sol.t_control, sol.u, "o-", ms=4, label=f"{label} " + r"$u_{k+\alpha}$")
     if reference is not None:
         t = np.asarray(reference["t"])
         for ax, key in ((ax_q, "q"), (ax_v, "v"), (ax_u, "u")):
@@ -83,10 +85,10 @@ def plot_transfer(
     ax_u.set_xlabel("time t")
     for ax in (ax_q, ax_v, ax_u):
         ax.grid(True, alpha=0.3)
-    ax_q.legend(loc="best", fontsize="small")
+        ax.legend(loc="best")
     if title is not None:
         fig.suptitle(title)
-    return fig
+    return finish(fig)
 
 
 def plot_energy(
@@ -117,7 +119,7 @@ def plot_energy(
     """
     if ax is None:
         if fig is None:
-            fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+            fig = Figure(figsize=SLIDE_SIZE, layout="constrained")
         ax = fig.add_subplot()
     t = np.asarray(t, dtype=float)
     for name, E in energies.items():
@@ -129,7 +131,7 @@ def plot_energy(
     ax.set_xlabel("time t")
     ax.set_ylabel(r"$|E_k - E_0| / E_0$")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    ax.legend(loc="best")
     if title is not None:
         ax.set_title(title)
-    return ax.figure
+    return finish(ax.figure)

@@ -1,76 +1,309 @@
-"""Figures 3–5 of the paper and the constraint history, drawn from a closed-loop History.
+r"""Figures 3–5 of the paper, the point-state constraint and the comparison of runs.
 
-These functions only consume a :class:`~workbench.closed_loop.History`; they hold no
-model code. Each returns a :class:`matplotlib.figure.Figure`.
+These functions only consume a :class:`~workbench.closed_loop.History` (or the summary
+of :func:`workbench.report.comparison`); they hold no model code. Each returns a
+slide-sized :class:`matplotlib.figure.Figure` (16:9, text ≥ 14 pt at 1280 px; see
+:mod:`workbench.plots.style`).
+
+In the paper's study everything happens in the first half time unit of four: the arm
+moves, the input acts and the state decays. So the time-axis figures show that interval,
+:func:`active_interval`, large, and the whole run in a narrow panel beside it with the
+zoomed interval shaded.
+
+The arm is drawn as its DMOC trajectory: the committed nodes :math:`q_k` joined by
+straight lines, the interpolant of DMOC's own discretization (the discrete velocity
+:math:`v_k = (q_{k+1} - q_k)/h` is constant over a step). The plant holds the actuator
+at :math:`q_k` over sample :math:`k`.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from .style import finish, slide_figure
 
-def plot_profile(hist, title: str = "Fig. 3: state of the parabolic PDE") -> Figure:
-    """Fig. 3: the plant's profile x(ζ, t) over time and space, with the actuator path."""
-    fig = Figure(figsize=(7, 4), layout="constrained")
-    ax = fig.add_subplot()
-    mesh = ax.pcolormesh(hist.t, hist.z, hist.profile.T, shading="auto", cmap="RdBu_r")
-    vmax = float(abs(hist.profile).max()) or 1.0
-    mesh.set_clim(-vmax, vmax)
-    ax.step(hist.t[:-1], hist.position, where="post", color="k", lw=1.5, label="actuator q(t)")
-    fig.colorbar(mesh, ax=ax, label="x(ζ, t)")
-    ax.set(xlabel="t", ylabel="ζ", title=title)
+BOUND_STYLE = {"color": "tab:red", "ls": "--", "lw": 1.5}
+ZOOM_STYLE = {"color": "0.85", "zorder": 0}
+
+
+def active_interval(*hists, fraction: float = 0.02, margin: float = 1.25) -> float:
+    r"""The end of the interval in which the runs do something, in time units.
+
+    The last time at which, in any of ``hists``, :math:`|u|` exceeds ``fraction`` of its
+    largest value, :math:`\|x\|_{L^2}` exceeds ``fraction`` of its largest value, the
+    slack is positive, or the arm moves; times ``margin``, and never beyond the run.
+    """
+    if not hists:
+        raise ValueError("active_interval needs at least one History")
+    end, last_t = 0.0, 0.0
+    for h in hists:
+        t = np.asarray(h.t, dtype=float)
+        last_t = max(last_t, float(t[-1]))
+        u, norm = np.abs(np.asarray(h.u)), np.asarray(h.l2_norm)
+        busy = np.zeros(t.size, dtype=bool)
+        busy[:-1] |= u > fraction * (u.max() if u.size else 0.0)
+        busy |= norm > fraction * norm.max()
+        busy[:-1] |= np.asarray(h.slack) > 0
+        q = np.asarray(h.position)
+        busy[1:-1] |= np.diff(q) != 0
+        idx = np.flatnonzero(busy)
+        if idx.size:
+            end = max(end, float(t[min(idx[-1] + 1, t.size - 1)]))
+    end = _nice(margin * end) if end > 0 else last_t
+    return min(end, last_t)
+
+
+def _nice(x: float) -> float:
+    """``x`` rounded up to 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 times a power of ten."""
+    p = 10.0 ** math.floor(math.log10(x))
+    for m in (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10):
+        if m * p >= x * (1 - 1e-12):
+            return m * p
+    return 10 * p
+
+
+def arm_path(hist) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's DMOC trajectory: its nodes at the sample times, joined by lines."""
+    q = np.asarray(hist.position, dtype=float)
+    return np.asarray(hist.t, dtype=float), np.append(q, q[-1])
+
+
+def _zoom_axes(fig: Figure, rows: int = 1) -> list[tuple[Axes, Axes]]:
+    """Pairs (zoomed axes, whole-run axes), ``rows`` of them, 4:1 in width."""
+    grid = fig.add_gridspec(rows, 2, width_ratios=(4, 1))
+    pairs = []
+    for r in range(rows):
+        pairs.append((fig.add_subplot(grid[r, 0]), fig.add_subplot(grid[r, 1])))
+    return pairs
+
+
+def _whole_run(ax: Axes, t_end: float, zoom: float) -> None:
+    """Label the whole-run panel and shade the interval the zoomed panel shows."""
+    ax.axvspan(0.0, zoom, label="zoomed", **ZOOM_STYLE)
+    ax.set_xlim(0.0, t_end)
+    ax.set_xticks([0.0, t_end])
+    ax.set_title("whole run")
+    ax.set_xlabel("t")
+
+
+def _bounds(ax: Axes, bounds: Sequence[float], name: str, symbol: str, text: bool = True) -> None:
+    """Dashed lines at the finite bounds: one legend entry, each line labelled by value."""
+    finite = [(b, w) for b, w in zip(bounds, ("min", "max"), strict=True) if math.isfinite(b)]
+    for k, (b, which) in enumerate(finite):
+        ax.axhline(b, label=f"bounds {name}" if k == 0 else None, **BOUND_STYLE)
+        if text:
+            ax.annotate(
+                f"${symbol}_{{\\mathrm{{{which}}}}} = {b:g}$",
+                (0.01, b),
+                xycoords=("axes fraction", "data"),
+                xytext=(0, 4 if which == "max" else -4),
+                textcoords="offset points",
+                va="bottom" if which == "max" else "top",
+                color=BOUND_STYLE["color"],
+            )
+
+
+def plot_profile(hist, zoom: float | None = None, title: str | None = None) -> Figure:
+    r"""Fig. 3: the plant's profile :math:`x(\zeta, t)` with the arm's path :math:`q(t)`.
+
+    Left, the interval ``[0, zoom]`` (default :func:`active_interval`); right, the whole
+    run. The colour scale is symmetric about 0.
+    """
+    zoom = active_interval(hist) if zoom is None else float(zoom)
+    fig = slide_figure()
+    ((ax, ax_all),) = _zoom_axes(fig)
+    vmax = float(np.abs(hist.profile).max()) or 1.0
+    t, q = arm_path(hist)
+    for a in (ax, ax_all):
+        mesh = a.pcolormesh(
+            hist.t, hist.z, hist.profile.T, shading="auto", cmap="RdBu_r", vmin=-vmax, vmax=vmax
+        )
+        a.plot(t, q, color="k", lw=2.5, label="arm $q(t)$ (DMOC)")
+    ax.set_xlim(0.0, zoom)
+    ax.set(xlabel="t", ylabel=r"$\zeta$", title=title or r"Fig. 3: state $x(\zeta, t)$ of the PDE")
     ax.legend(loc="upper right")
-    return fig
+    ax_all.set_xlim(0.0, float(hist.t[-1]))
+    ax_all.axvline(zoom, color="k", ls=":", lw=1.5, label=f"left: t ≤ {zoom:g}")
+    ax_all.set_xticks([0.0, float(hist.t[-1])])
+    ax_all.set_title("whole run")
+    ax_all.set_xlabel("t")
+    ax_all.set_yticklabels([])
+    ax_all.legend(loc="lower right")
+    fig.colorbar(mesh, ax=ax_all, label=r"$x(\zeta, t)$")
+    return finish(fig)
 
 
-def plot_input(hist, u_bounds, title: str = "Fig. 4: constrained input") -> Figure:
-    """Fig. 4: the applied input u(t) with its bounds (29c)."""
-    fig = Figure(figsize=(7, 3), layout="constrained")
+def plot_input(hist, u_bounds, zoom: float | None = None, title: str | None = None) -> Figure:
+    """Fig. 4: the applied input u(t), held over each sample, with its bounds (29c).
+
+    The title says whether the input reaches its bounds.
+    """
+    zoom = active_interval(hist) if zoom is None else float(zoom)
+    fig = slide_figure()
+    ((ax, ax_all),) = _zoom_axes(fig)
+    umax = float(np.max(np.abs(hist.u))) if np.size(hist.u) else 0.0
+    at_bound = any(math.isfinite(b) and abs(umax - abs(b)) <= 1e-6 * abs(b) for b in u_bounds)
+    for a in (ax, ax_all):
+        a.stairs(hist.u, hist.t, baseline=None, lw=2, label="input $u(t)$")
+        _bounds(a, u_bounds, "(29c)", "u", text=a is ax)
+    ax.set_xlim(0.0, zoom)
+    reach = "reaches its bound" if at_bound else f"inside its bounds: max $|u|$ = {umax:.3g}"
+    ax.set(xlabel="t", ylabel="u", title=title or f"Fig. 4: input $u(t)$, {reach}")
+    ax.legend(loc="best")
+    _whole_run(ax_all, float(hist.t[-1]), zoom)
+    return finish(fig)
+
+
+def plot_arm(hist, positions, zoom: float | None = None, title: str | None = None) -> Figure:
+    """Fig. 5: the arm's DMOC trajectory q(t) between the prespecified positions.
+
+    Grey lines: the prespecified positions :math:`p_i`. Green dotted lines: the
+    decisions (30) that send the arm to another position.
+    """
+    zoom = active_interval(hist) if zoom is None else float(zoom)
+    fig = slide_figure()
+    ((ax, ax_all),) = _zoom_axes(fig)
+    t, q = arm_path(hist)
+    moves = [d for d in hist.decisions if d.moves]
+    for a in (ax, ax_all):
+        for k, p in enumerate(positions):
+            a.axhline(
+                p, color="0.6", lw=1, label="prespecified positions $p_i$" if k == 0 else None
+            )
+        a.plot(t, q, lw=2.5, color="C0", label="arm $q(t)$: DMOC nodes $q_k$ joined")
+        for k, d in enumerate(moves):
+            a.axvline(d.time, color="tab:green", ls=":", lw=2)
+            a.plot(
+                d.time,
+                d.current,
+                "v",
+                color="tab:green",
+                ms=14,
+                clip_on=False,
+                zorder=5,
+                label="decision (30) to move" if k == 0 else None,
+            )
+    ax.set_xlim(0.0, zoom)
+    path = (
+        " → ".join([f"{moves[0].current:g}"] + [f"{d.choice:g}" for d in moves]) if moves else ""
+    )
+    ax.set(
+        xlabel="t",
+        ylabel="q",
+        ylim=(0.0, 1.0),
+        title=title or ("Fig. 5: arm position " + (path if path else "(the arm stays)")),
+    )
+    ax.legend(loc="best")
+    _whole_run(ax_all, float(hist.t[-1]), zoom)
+    ax_all.set_ylim(0.0, 1.0)
+    ax_all.set_yticklabels([])
+    return finish(fig)
+
+
+def plot_constraint(
+    hist,
+    x_bounds,
+    constraint_point: float,
+    binding=None,
+    binding_label: str = "a run where it binds",
+    label: str = "switching policy",
+    zoom: float | None = None,
+    title: str | None = None,
+) -> Figure:
+    r"""The plant's :math:`x(\zeta_c, t)` with the bounds (29d)–(29e), and the MPC slack.
+
+    One row per run: ``hist`` (labelled ``label``) and, if given, ``binding``, a run in
+    which the constraint binds (its slack is active), e.g. the actuator fixed at 0.1 in
+    the paper's study. Each row shows ``[0, zoom]`` with the slack of each plan's first
+    constrained step on the right axis, and the whole run beside it.
+    """
+    runs = [(label, hist)] + ([(binding_label, binding)] if binding is not None else [])
+    if zoom is None:
+        zoom = active_interval(hist)
+        for _, h in runs:  # and wherever a slack is active
+            idx = np.flatnonzero(np.asarray(h.slack) > 0)
+            if idx.size:
+                zoom = max(zoom, min(_nice(1.25 * float(h.t[idx[-1] + 1])), float(h.t[-1])))
+    zoom = float(zoom)
+    fig = slide_figure()
+    pairs = _zoom_axes(fig, rows=len(runs))
+    low, high = x_bounds
+    span = high - low if math.isfinite(high - low) else 1.0
+    for (name, h), (ax, ax_all) in zip(runs, pairs, strict=True):
+        xc = np.asarray(h.constraint_value)
+        i = int(np.argmin(xc))
+        y_low = min(low, float(xc.min())) - 0.15 * span
+        y_high = max(high, float(xc.max())) + 0.6 * span  # room for the legend
+        for a in (ax, ax_all):
+            a.plot(h.t, xc, lw=2, color="C0", label=rf"$x(\zeta_c, t)$, min {xc[i]:.3g}")
+            _bounds(a, x_bounds, "(29d)–(29e)", "x", text=a is ax)
+            a.set_ylim(y_low, y_high)
+        ax.plot(h.t[i], xc[i], "o", color="C0", ms=8, label=f"lowest, at t = {h.t[i]:.3g}")
+        ax_s = ax.twinx()
+        ax_s.stairs(h.slack, h.t, baseline=0.0, color="C1", lw=2, label=r"slack $\epsilon$")
+        smax = float(np.max(h.slack)) if np.size(h.slack) else 0.0
+        ax_s.set_ylim(0.0, 1.3 * smax if smax > 0 else 1.0)
+        ax_s.set_ylabel(r"slack $\epsilon$", color="C1")
+        ax.set_xlim(0.0, zoom)
+        active = f"slack active, max {smax:.3g}" if smax > 0 else "slack zero throughout"
+        ax.set(ylabel=r"$x(\zeta_c)$", title=f"{name}: {active}")
+        lines, labels = ax.get_legend_handles_labels()
+        s_lines, s_labels = ax_s.get_legend_handles_labels()
+        ax.legend(lines + s_lines, labels + s_labels, loc="upper right", ncols=2)
+        _whole_run(ax_all, float(h.t[-1]), zoom)
+        ax_all.set_yticklabels([])
+    pairs[-1][0].set_xlabel("t")
+    fig.suptitle(
+        title
+        or rf"Point-state constraint at $\zeta_c = {constraint_point:g}$, "
+        f"${low:g} \\leq x(\\zeta_c, t) \\leq {high:g}$"
+    )
+    return finish(fig)
+
+
+def plot_comparison(summary: dict, log: bool = True, title: str | None = None) -> Figure:
+    r"""Does moving pay? Closed-loop costs, with their values, on a log or linear axis.
+
+    With the fair comparison of :func:`workbench.report.comparison` (``summary["fair"]``)
+    there is a pair of bars for every start position :math:`p`: the switching policy
+    starting at :math:`p`, and the actuator fixed at :math:`p`. Without it, one bar per
+    run of ``summary["runs"]``.
+    """
+    fig = slide_figure()
     ax = fig.add_subplot()
-    ax.step(hist.t[:-1], hist.u, where="post", label="u(t)")
-    for b in u_bounds:
-        ax.axhline(b, color="r", ls="--", lw=1)
-    ax.set(xlabel="t", ylabel="u", title=title)
-    ax.legend()
-    return fig
-
-
-def plot_arm(hist, positions, title: str = "Fig. 5: arm position") -> Figure:
-    """Fig. 5: the arm's position q(t), with the prespecified positions."""
-    fig = Figure(figsize=(7, 3), layout="constrained")
-    ax = fig.add_subplot()
-    for p in positions:
-        ax.axhline(p, color="0.85", lw=1)
-    ax.step(hist.t[:-1], hist.position, where="post", label="q(t)")
-    for d in hist.decisions:
-        if d.moves:
-            ax.axvline(d.time, color="g", ls=":", lw=1)
-    ax.set(xlabel="t", ylabel="q", ylim=(0, 1.0), title=title)
-    ax.legend()
-    return fig
-
-
-def plot_constraint(hist, x_bounds, constraint_point: float, title: str | None = None) -> Figure:
-    """The plant's state at ζ_c with the bounds of (29d)–(29e), and the MPC slack."""
-    fig = Figure(figsize=(7, 4), layout="constrained")
-    ax, ax2 = fig.subplots(2, 1, sharex=True)
-    ax.plot(hist.t, hist.constraint_value, label=f"x({constraint_point:g}, t)")
-    for b in x_bounds:
-        ax.axhline(b, color="r", ls="--", lw=1)
-    ax.set(ylabel="x(ζ_c)", title=title or f"Point-state constraint at ζ_c = {constraint_point:g}")
-    ax.legend()
-    ax2.step(hist.t[:-1], hist.slack, where="post", color="C1")
-    ax2.set(xlabel="t", ylabel="slack ε")
-    return fig
-
-
-def plot_comparison(summary: dict) -> Figure:
-    """Closed-loop cost of the switching policy and of every fixed position."""
-    names = list(summary["runs"])
-    costs = [summary["runs"][n]["cost"] for n in names]
-    fig = Figure(figsize=(7, 3), layout="constrained")
-    ax = fig.add_subplot()
-    ax.bar(names, costs, color=["C2"] + ["C0"] * (len(names) - 1))
-    ax.set(ylabel="closed-loop cost", title="Switching versus fixed actuator")
-    ax.tick_params(axis="x", rotation=30)
-    return fig
+    fair = summary.get("fair")
+    if fair:
+        k = np.arange(len(fair))
+        sw = [row["switching_cost"] for row in fair]
+        fx = [row["fixed_cost"] for row in fair]
+        b1 = ax.bar(k - 0.2, sw, width=0.4, color="C2", label="switching policy, starts at p")
+        b2 = ax.bar(k + 0.2, fx, width=0.4, color="C0", label="actuator fixed at p")
+        ax.set_xticks(k, [f"{row['start']:g}" for row in fair])
+        ax.set_xlabel("start position p")
+        bars = (b1, b2)
+        heights = sw + fx
+    else:
+        names = list(summary["runs"])
+        costs = [summary["runs"][n]["cost"] for n in names]
+        bars = (ax.bar(names, costs, color=["C2"] + ["C0"] * (len(names) - 1), label="cost"),)
+        heights = costs
+    for b in bars:
+        ax.bar_label(b, fmt="%.4g", padding=3, fontsize=14)
+    top = max(heights) if heights else 1.0
+    if log:
+        ax.set_yscale("log")
+        bottom = min(h for h in heights if h > 0) if any(h > 0 for h in heights) else 1.0
+        ax.set_ylim(bottom / 3, top * 4)
+    else:
+        ax.set_ylim(0.0, 1.12 * top)
+    ax.set(
+        ylabel="closed-loop cost" + (" (log scale)" if log else ""),
+        title=title or "Does moving pay? Each start position: switching against staying there",
+    )
+    ax.legend(loc="upper center")
+    return finish(fig)

@@ -1,0 +1,70 @@
+"""Slide-sized figures: 16:9, and every text at least 14 pt at 1280 px width.
+
+A lecturer projects these figures. :data:`SLIDE_SIZE` is 12.8 × 7.2 inches, so that a
+figure saved at :data:`SLIDE_DPI` = 100 is 1280 × 720 pixels and a font size in points
+is its size on a 1280-pixel-wide slide. :func:`slide_figure` makes such a figure and
+:func:`finish` sets every text that matplotlib creates lazily (tick labels, legends) to
+at least :data:`MIN_FONT` points; ``tests/test_figures.py`` checks every text of every
+figure of the study against that.
+"""
+
+from __future__ import annotations
+
+from matplotlib.figure import Figure
+from matplotlib.text import Text
+
+#: 16:9 in inches: 1280 × 720 px at :data:`SLIDE_DPI`.
+SLIDE_SIZE = (12.8, 7.2)
+#: Resolution at which a slide figure is 1280 px wide.
+SLIDE_DPI = 100
+#: Smallest font size, in points at 1280 px width.
+MIN_FONT = 14.0
+#: Sizes of titles, axis labels and everything else.
+TITLE_FONT, LABEL_FONT, TEXT_FONT = 18.0, 16.0, 14.0
+
+
+def slide_figure(size: tuple[float, float] = SLIDE_SIZE) -> Figure:
+    """A new figure of slide size with constrained layout."""
+    return Figure(figsize=size, layout="constrained")
+
+
+def finish(fig: Figure) -> Figure:
+    """Set every text of ``fig`` to a legible size (at least :data:`MIN_FONT`).
+
+    Titles get :data:`TITLE_FONT`, axis labels :data:`LABEL_FONT`, tick labels, legends
+    and annotations at least :data:`TEXT_FONT`. Sizes are scaled with the figure's
+    width, so that a figure narrower than a slide stays legible when it is shown at
+    1280 px.
+    """
+    scale = max(1.0, fig.get_figwidth() / SLIDE_SIZE[0])
+    title, label, text = TITLE_FONT * scale, LABEL_FONT * scale, TEXT_FONT * scale
+    if fig._suptitle is not None:  # noqa: SLF001 - matplotlib has no public getter
+        fig._suptitle.set_fontsize(title)  # noqa: SLF001
+    for ax in fig.axes:
+        ax.title.set_fontsize(title)
+        for side in (ax._left_title, ax._right_title):  # noqa: SLF001
+            side.set_fontsize(title)
+        ax.xaxis.label.set_fontsize(label)
+        ax.yaxis.label.set_fontsize(label)
+        ax.tick_params(which="both", labelsize=text)
+        ax.xaxis.get_offset_text().set_fontsize(text)
+        ax.yaxis.get_offset_text().set_fontsize(text)
+        legend = ax.get_legend()
+        if legend is not None:
+            for t in legend.get_texts():
+                t.set_fontsize(max(t.get_fontsize(), text))
+            legend.get_title().set_fontsize(text)
+        for child in ax.get_children():
+            if isinstance(child, Text) and child.get_text():
+                child.set_fontsize(max(child.get_fontsize(), text))
+    for legend in fig.legends:
+        for t in legend.get_texts():
+            t.set_fontsize(max(t.get_fontsize(), text))
+    return fig
+
+
+def texts(fig: Figure) -> list[Text]:
+    """Every non-empty text a drawn ``fig`` shows (tick labels included)."""
+    fig.canvas.draw()
+    found = [t for t in fig.findobj(Text) if t.get_text().strip() and t.get_visible()]
+    return found
