@@ -165,3 +165,15 @@ def test_a_run_that_never_moves_is_the_fixed_run():
             result.from_start[r["start"]].u, result.fixed[r["start"]].u, rtol=1e-9, atol=1e-12
         )
     assert "never moves" in s["verdict"]
+
+
+def test_help_says_where_each_default_comes_from():
+    from workbench.__main__ import build_parser
+    from workbench.scenario import FIELD_HELP
+
+    for name, text in FIELD_HELP.items():
+        assert "paper's" in text or "workbench's" in text, name
+    for name in ("slack_weight", "transfer_weight", "mpc_solver", "plant_resolution"):
+        assert "workbench's choice" in FIELD_HELP[name], name
+    rep = build_parser()._subparsers._group_actions[0].choices["reproduce"]
+    assert "(paper:" not in rep.format_help()

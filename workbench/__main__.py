@@ -54,7 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--scenario", type=Path, help="load the scenario from a TOML file")
     rep.add_argument("--save-scenario", type=Path, help="also write the scenario used as TOML")
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    group = rep.add_argument_group("scenario fields (override the paper's values)")
+    group = rep.add_argument_group(
+        "scenario fields (each default is the paper's value or the workbench's choice, as said)"
+    )
     paper = paper_scenario()
     for f in dataclasses.fields(Scenario):
         default = getattr(paper, f.name)
@@ -63,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
             f"--{f.name.replace('_', '-')}",
             dest=f"field_{f.name}",
             metavar=type(default).__name__.upper(),
-            help=f"{FIELD_HELP[f.name]} (paper: {shown})",
+            help=f"{FIELD_HELP[f.name]} (default {shown})",
         )
     return parser
 
