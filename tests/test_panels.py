@@ -48,10 +48,25 @@ def test_a_panel_draws_its_default_result_and_displays_statically(mpc):
     assert mpc.updates >= 1 and mpc.error is None
     assert mpc.numbers["status"] == "optimal"
     assert mpc.images.children and bytes(mpc.images.children[0].value).startswith(b"\x89PNG")
-    bundle = mpc._repr_mimebundle_()
+    bundle, metadata = mpc._repr_mimebundle_()
     assert "application/vnd.jupyter.widget-view+json" in bundle
     assert bundle["image/png"].startswith("iVBORw0KGgo")  # base64 of the PNG signature
     assert "cost" in bundle["text/plain"]
+    assert metadata["image/png"]["alt"].startswith(mpc.title)  # alt text of the figure
+
+
+def test_image_carries_its_alt_text():
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4, 3))
+    fig.add_subplot().plot([0, 1], [1, 0])
+    bundle, metadata = panels.image(fig, alt='A falling line, "x" against t')._repr_mimebundle_()
+    assert bundle["image/png"].startswith("iVBORw0KGgo")
+    assert 'alt="A falling line, &quot;x&quot; against t"' in bundle["text/html"]
+    assert bundle["image/png"] in bundle["text/html"]
+    assert metadata["image/png"]["alt"] == 'A falling line, "x" against t'
+    with pytest.raises(ValueError, match="alt"):
+        panels.image(fig, alt=" ")
 
 
 def test_moving_a_slider_resolves_and_redraws(mpc):

@@ -105,6 +105,8 @@ class Panel:
         Wall time of the last compute plus redraw, in seconds.
     widget : ipywidgets.VBox
         The whole panel, for embedding in a larger layout.
+    alt : str or None
+        Alt text of the static figure; by default the title and the readout's numbers.
     """
 
     def __init__(
@@ -115,6 +117,7 @@ class Panel:
         button: str | None = None,
     ) -> None:
         self.title = title
+        self.alt: str | None = None
         self.controls = dict(controls)
         self._compute = compute
         self.numbers: dict = {}
@@ -224,6 +227,8 @@ class Panel:
         bundle["text/plain"] = f"{self.title}: {text}"
         if self._png:
             bundle["image/png"] = base64.b64encode(stack_png(self._png)).decode("ascii")
+            alt = self.alt or f"{self.title}, figures of the default result: {text}"
+            return bundle, {"image/png": {"alt": alt}}
         return bundle
 
     def __repr__(self) -> str:
@@ -231,6 +236,34 @@ class Panel:
 
 
 # -- rendering helpers ------------------------------------------------------------------
+class AltImage:
+    """A figure shown as a PNG with alt text, for screen readers and text-only exports.
+
+    Displayed in a notebook it is an ``<img alt=...>`` (``text/html``), with the same PNG
+    as ``image/png`` (its metadata carries the alt text too) and the alt text as
+    ``text/plain``. Build it with :func:`image`.
+    """
+
+    def __init__(self, png: bytes, alt: str) -> None:
+        if not isinstance(alt, str) or not alt.strip():
+            raise ValueError("alt must be a non-empty description of the figure")
+        self.png, self.alt = png, alt.strip()
+
+    def _repr_mimebundle_(self, include=None, exclude=None):
+        data = base64.b64encode(self.png).decode("ascii")
+        tag = (
+            f'<img src="data:image/png;base64,{data}" alt="{html.escape(self.alt)}" '
+            'style="max-width: 100%; height: auto;">'
+        )
+        bundle = {"image/png": data, "text/html": tag, "text/plain": self.alt}
+        return bundle, {"image/png": {"alt": self.alt}}
+
+
+def image(fig: Figure, alt: str, dpi: int = 100) -> AltImage:
+    """``fig`` as a PNG with the alt text ``alt`` (a sentence saying what it shows)."""
+    return AltImage(figure_png(fig, dpi=dpi), alt)
+
+
 def figure_png(fig: Figure, dpi: int = DPI) -> bytes:
     """The figure as PNG bytes."""
     buf = io.BytesIO()
@@ -385,7 +418,7 @@ def dmoc_panel(
         fig = dmoc_plots.plot_transfer(
             sol,
             reference=reference,
-            title=f"DMOC {start:g} → {end:g}: N_d = {steps}, h = {dt:g}, α = {alpha:g}",
+            title=f"DMOC {start:g} → {end:g}: $N_d$ = {steps}, h = {dt:g}, α = {alpha:g}",
         )
         rel = (sol.cost - exact.cost) / exact.cost if exact.cost > 0 else math.nan
         numbers = {
@@ -489,7 +522,7 @@ class PlanFigure:
         self.ax_u, self.ax_x, self.ax_p = fig.subplots(3, 1)
         self._u = self.ax_u.stairs([0.0], [0.0, 1.0], baseline=None)
         self._u_bounds = [self.ax_u.axhline(0, color="r", ls="--", lw=1) for _ in range(2)]
-        (self._value,) = self.ax_x.plot([], [], ".-", ms=3, label="x(ζc)")
+        (self._value,) = self.ax_x.plot([], [], ".-", ms=3, label=r"$x(\zeta_c)$")
         self._x_bounds = [self.ax_x.axhline(0, color="r", ls="--", lw=1) for _ in range(2)]
         (self._slack,) = self.ax_x.plot([], [], ".-", ms=3, color="C1", label="slack ε")
         self._profiles = self.ax_p.plot(np.zeros((2, 5)), np.zeros((2, 5)))
@@ -497,8 +530,8 @@ class PlanFigure:
         self.ax_u.set(ylabel="input u")
         self.ax_x.set(
             xlabel="time t",
-            ylabel="x(ζc), ε",
-            title="point-state constraint (29d)–(29e): x(ζc) blue, slack orange",
+            ylabel=r"$x(\zeta_c)$, $\epsilon$",
+            title=r"point-state constraint (29d)–(29e): $x(\zeta_c)$ blue, slack orange",
         )
         self.ax_p.set(xlabel="ζ", ylabel="x(ζ, t)")
 
@@ -678,13 +711,13 @@ def plot_decision(decision, transfer_weight: float, title: str | None = None) ->
     dmoc = np.array([transfer_weight * c.dmoc_cost for c in decision.candidates])
     score = np.array([c.score for c in decision.candidates])
     ok = np.isfinite(score)
-    ax.bar(k[ok] - 0.2, mpc[ok], width=0.4, color="C0", label="J_mmpc(p_i)")
+    ax.bar(k[ok] - 0.2, mpc[ok], width=0.4, color="C0", label=r"$J_{mmpc}(p_i)$")
     ax.bar(
         k - 0.2 + 0.4,
         np.maximum(dmoc, 1e-300),
         width=0.4,
         color="C1",
-        label="w · J_dmoc(p_j → p_i)",
+        label=r"$w\,J_{dmoc}(p_j \to p_i)$",
     )
     ax.plot(k[ok], score[ok], "kD", label="score (30)")
     ax.set_yscale("log")
@@ -704,7 +737,7 @@ def plot_decision(decision, transfer_weight: float, title: str | None = None) ->
             )
     ax.set_xticks(k, [f"{c.position:g}" for c in decision.candidates])
     ax.set(
-        xlabel=f"candidate position p_i (arm at p_j = {decision.current:g})",
+        xlabel=f"candidate position $p_i$ (arm at $p_j$ = {decision.current:g})",
         ylabel="cost",
         title=title or f"Decision (30) at t = {decision.time:g}",
     )
@@ -821,13 +854,15 @@ def study_panel(scenario: Scenario | None = None, steps: int = 250, result=None)
     r"""The whole paper study (switching and every fixed position), behind a Run button.
 
     Controls: κ, η, the transfer weight w, Q, R, n_modes and the number of samples.
-    Readout: each run's closed-loop cost, the best fixed position and the switching
-    policy's moves. Figures: the comparison, Figs. 3–5 and the constraint at ζ_c.
+    Readout: each run's closed-loop cost, the best fixed position, the switching
+    policy's moves and, for every start position, the fixed run's cost over the
+    switching run's (does moving pay?). Figures: the comparison, Figs. 3–5 and the
+    constraint at :math:`\zeta_c`.
 
     ``result``, a :class:`~workbench.report.StudyResult` of ``scenario`` for ``steps``
     samples computed before, is shown as the default instead of running the study again.
     """
-    from .report import comparison, run_study
+    from .report import comparison, run_study, study_figures
 
     sc0 = scenario if scenario is not None else paper_scenario()
     controls = {
@@ -852,14 +887,11 @@ def study_panel(scenario: Scenario | None = None, steps: int = 250, result=None)
         numbers["switching path"] = " → ".join(
             [f"{sc.start_position:g}"] + [f"{m['to']:g}" for m in moves]
         )
-        hist = result.switching
-        figs = [
-            study_plots.plot_comparison(summary),
-            study_plots.plot_profile(hist),
-            study_plots.plot_input(hist, sc.u_bounds),
-            study_plots.plot_arm(hist, sc.positions),
-            study_plots.plot_constraint(hist, sc.x_bounds, sc.constraint_point),
-        ]
+        for row in summary.get("fair", []):
+            numbers[f"from {row['start']:g}: fixed / switching"] = row["ratio"]
+        figs = study_figures(result, summary)
+        order = ("comparison.png", "fig3_profile.png", "fig4_input.png", "fig5_arm.png")
+        figs = [figs[name] for name in order] + [figs["constraint.png"]]
         return numbers, figs, (result, summary)
 
     return Panel("The paper study (§III)", controls, compute, button="Run study")
@@ -867,6 +899,7 @@ def study_panel(scenario: Scenario | None = None, steps: int = 250, result=None)
 
 __all__ = [
     "DPI",
+    "AltImage",
     "Panel",
     "PlanFigure",
     "closed_loop_panel",
@@ -876,6 +909,7 @@ __all__ = [
     "galerkin_panel",
     "mpc_panel",
     "plot_decision",
+    "image",
     "problem_summary",
     "readout_html",
     "stack_png",

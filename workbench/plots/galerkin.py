@@ -121,7 +121,7 @@ def plot_convergence(
     ax_d.set(
         xlabel="ζ",
         ylabel="model − plant",
-        title=f"(b) {study.n_compare}-mode error (dotted: actuator; grey: ζc)",
+        title=f"(b) {study.n_compare}-mode error (dotted: actuator; grey: " + r"$\zeta_c$)",
     )
     ax_d.legend(fontsize="small")
 
@@ -130,7 +130,7 @@ def plot_convergence(
     ax_n.loglog(
         N, study.mode_tail, "s--", mfc="none", label=f"L2 vs {study.reference_modes}-mode series"
     )
-    ax_n.loglog(N, study.mode_point_error, "^-", label="|x(ζc)| vs FE plant")
+    ax_n.loglog(N, study.mode_point_error, "^-", label=r"$|x(\zeta_c)|$ vs FE plant")
     ax_n.loglog(N, study.mode_tail[0] * (N / N[0]) ** -1.5, "k:", label="$N^{-3/2}$")
     ax_n.axvline(study.n_compare, color="0.6", lw=0.8)
     ax_n.set(xlabel="modes N", ylabel="max over t of error", title="(c) modal truncation")

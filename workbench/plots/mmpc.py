@@ -55,17 +55,17 @@ def plot_plan(sol, n_modes_shown: int = 6, title: str | None = None) -> Figure:
     ax_u.legend(loc="best", fontsize="small")
 
     for n in range(min(n_modes_shown, sol.x.shape[0])):
-        ax_x.plot(t, sol.x[n], label=f"x_{n}")
+        ax_x.plot(t, sol.x[n], label=f"$x_{{{n}}}$")
     ax_x.axhline(0.0, color="0.6", lw=0.8)
     ax_x.set(ylabel="modal states")
     ax_x.legend(loc="best", fontsize="small", ncols=3)
 
     if sol.constraint_value is not None:
-        ax_c.plot(t, sol.constraint_value, ".-", ms=3, label="S x_i = x(ζc)")
+        ax_c.plot(t, sol.constraint_value, ".-", ms=3, label=r"$S x_i = x(\zeta_c)$")
     _bounds(ax_c, sol.x_bounds, "bounds (29d)-(29e)")
-    ax_c.set(xlabel="prediction time t", ylabel="x(ζc)")
+    ax_c.set(xlabel="prediction time t", ylabel=r"$x(\zeta_c)$")
     ax_s = ax_c.twinx()
-    ax_s.plot(t[1:], sol.slack, color="C1", lw=1, label="slack ε_i")
+    ax_s.plot(t[1:], sol.slack, color="C1", lw=1, label=r"slack $\epsilon_i$")
     ax_s.set_ylabel("slack ε", color="C1")
     lines = ax_c.get_legend_handles_labels()
     slack = ax_s.get_legend_handles_labels()
@@ -108,9 +108,9 @@ def plot_history(
     ax_n.set(ylabel="L2 norm")
     ax_n.legend(loc="best", fontsize="small")
 
-    ax_c.plot(hist.t, hist.constraint_value, label="x(ζc, t)")
+    ax_c.plot(hist.t, hist.constraint_value, label=r"$x(\zeta_c, t)$")
     _bounds(ax_c, x_bounds, "bounds (29d)-(29e)")
-    ax_c.set(ylabel="x(ζc)")
+    ax_c.set(ylabel=r"$x(\zeta_c)$")
     ax_c.legend(loc="best", fontsize="small")
 
     ax_s.stairs(hist.slack, hist.t, baseline=0.0, color="C1", label="slack ε (first step)")
