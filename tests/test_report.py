@@ -177,3 +177,28 @@ def test_help_says_where_each_default_comes_from():
         assert "workbench's choice" in FIELD_HELP[name], name
     rep = build_parser()._subparsers._group_actions[0].choices["reproduce"]
     assert "(paper:" not in rep.format_help()
+
+
+def test_the_bounded_policy_runs_exactly_the_policy():
+    """Skipping candidates that cannot win changes no choice and no input.
+
+    Against :func:`workbench.simulate`, the policy (30) that scores every candidate at
+    every decision: 40 samples cover the paper's first move (25 samples in transit) and
+    15 decisions at rest after it, where the bound lets the policy skip the moves.
+    """
+    sc = dataclasses.replace(wb.paper_scenario(), plant_resolution=101)
+    study = report.Study(sc)
+    plain = wb.simulate(sc, 40, "switching", study=study)
+    bounded = report.simulate_switching(study, 40)
+    np.testing.assert_allclose(bounded.u, plain.u, rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(bounded.position, plain.position)
+    assert bounded.cost == pytest.approx(plain.cost, rel=1e-12)
+    assert [d.choice for d in bounded.decisions] == [d.choice for d in plain.decisions]
+    assert bounded.decisions[0].candidates == plain.decisions[0].candidates  # scored in full
+    skipped = [d for d in bounded.decisions if len(d.candidates) == 1]
+    assert len(skipped) >= 10  # the bound does bite once the arm is at rest
+    for d in skipped:  # and where it does, the full scoring agrees that no move pays
+        full = next(e for e in plain.decisions if e.step == d.step)
+        stay = next(c for c in full.candidates if c.position == d.current)
+        assert all(c.score >= stay.score for c in full.candidates)
+        assert d.candidates[0].mpc_cost == pytest.approx(stay.mpc_cost, rel=1e-9)
