@@ -419,8 +419,10 @@ def explain(summary: dict) -> str:
             )
         else:
             text += (
-                f". They differ by up to {100 * worst:.2g} %: the predictions do not tell the "
-                "closed-loop cost here (a short run, model error, or slack the plan paid for)."
+                f". They differ by up to {100 * worst:.2g} %, so here the predictions are not "
+                "the closed-loop costs: a short run stops counting at its last sample while "
+                "a prediction counts the whole tail; or the model's error, or slack the plan "
+                "paid for, shows."
             )
         paragraphs.append(text)
 
@@ -433,8 +435,8 @@ def explain(summary: dict) -> str:
         if abs(row["content"]) < 1e-9:
             text += (
                 f" The initial profile ({sc['initial_profile']}) has no φ{_sub(n)} content, so "
-                f"a run that starts at {p:g} never needs to steer it, and there {p:g} is a "
-                "cheap place to be. An arm that travels there from elsewhere excites "
+                f"a run that starts at {p:g} never needs to steer it: {p:g} is a cheap place "
+                "to start. An arm that travels there from elsewhere excites "
                 f"φ{_sub(n)} on the way and must cancel it before it arrives."
             )
         else:
