@@ -90,7 +90,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument(
         "--debug", action="store_true", help="show the traceback of an internal error"
     )
-    group = rep.add_argument_group("scenario fields (override the paper's values)")
+    group = rep.add_argument_group(
+        "scenario fields (each default is the paper's value or the workbench's choice, as said)"
+    )
     paper = paper_scenario()
     for f in dataclasses.fields(Scenario):
         default = getattr(paper, f.name)
@@ -99,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
             flag_of(f.name),
             dest=f"field_{f.name}",
             metavar=type(default).__name__.upper(),
-            help=f"{FIELD_HELP[f.name]} (paper: {shown})",
+            help=f"{FIELD_HELP[f.name]} (default {shown})",
         )
     return parser
 
@@ -241,21 +243,13 @@ def reproduce(sc: Scenario, out: Path, steps: int, progress: bool = True) -> lis
     """
     from . import __version__, report
     from .outputs import RunFolder, file_entries, save_figure
-    from .plots import study as plots
 
     with RunFolder(out) as run:
         stage = run.staging
         report.write_dmoc_figures(sc, stage)
         result = report.run_study(sc, steps=steps, progress=progress)
         summary = report.comparison(result)
-        h = result.switching
-        figures = {
-            "fig3_profile.png": plots.plot_profile(h),
-            "fig4_input.png": plots.plot_input(h, sc.u_bounds),
-            "fig5_arm.png": plots.plot_arm(h, sc.positions),
-            "constraint.png": plots.plot_constraint(h, sc.x_bounds, sc.constraint_point),
-            "comparison.png": plots.plot_comparison(summary),
-        }
+        figures = report.study_figures(result, summary)
         for name, fig in figures.items():
             save_figure(fig, run.staged(name), dpi=120)
         summary["run"] = {

@@ -1,52 +1,156 @@
 """The paper's simulation study as a reproducible report (the workbench's main job).
 
 :func:`run_study` runs the switching policy and the actuator fixed at each prespecified
-position on the same scenario; :func:`summarize` turns a run into the numbers the
-summary reports; :func:`write_report` writes the figures and the Markdown/JSON summary.
+position on the same scenario, and, for the fair comparison, the switching policy from
+every other start position too; :func:`summarize` turns a run into the numbers the
+summary reports; :func:`comparison` gathers them, and
+:func:`workbench.summary_text.explain` writes the summary's text from them, so that no
+sentence of ``summary.md`` can go stale; :func:`write_summary` writes the Markdown/JSON
+summary.
+
+Does moving pay? A fixed run at :math:`p` starts with the actuator already at
+:math:`p`. So the fair question is, for every start position :math:`p`: the switching
+policy starting at :math:`p` against the actuator staying at :math:`p`
+(``summary["fair"]``). Comparing the switching run from 0.1 with the actuator fixed at
+0.5 mixes two start positions.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from .closed_loop import History
+from .closed_loop import History, closed_loop
 from .dmoc import Arm, build_dmoc, energy, integrate
-from .policy import Study, simulate
+from .policy import Candidate, Decision, Study, SwitchingPolicy, simulate
 from .reference.arm import euler, min_energy_transfer
 from .scenario import Scenario
-
-#: Fig. 2's transfer: the first two prespecified positions, at rest at both ends.
-FIG2_TRANSFER = (0.1, 0.3)
+from .summary_text import explain
+from .summary_text import markdown as _markdown
 
 
 @dataclass(frozen=True)
 class StudyResult:
-    """The switching run and one fixed-actuator run per prespecified position."""
+    """The switching run, one fixed-actuator run per position, and the fair comparison.
+
+    ``from_start[p]`` is the switching policy started at ``p`` (the scenario's own run
+    ``switching`` under its ``start_position``); it is empty when the study was run with
+    ``fair=False``.
+    """
 
     scenario: Scenario
     steps: int
     switching: History
     fixed: dict[float, History]
+    from_start: dict[float, History] = field(default_factory=dict)
 
 
-def run_study(scenario: Scenario, steps: int = 250, progress: bool = False) -> StudyResult:
-    """Run the switching policy and every fixed position for ``steps`` samples."""
+class BoundedPolicy(SwitchingPolicy):
+    r"""The policy (30), skipping the candidates that provably cannot win.
+
+    Every term of a candidate's score is nonnegative (the MPC's cost is a sum of squares
+    plus a nonnegative slack penalty; an infeasible candidate scores :math:`+\infty`),
+    so a move :math:`p_j \to p_i` scores at least :math:`w J_{dmoc}(p_j \to p_i)`. The
+    policy keeps the arm still unless a move scores strictly lower than staying. So
+    when staying scores no more than the cheapest move's transfer cost alone,
+
+    .. math::
+
+        J_{mmpc}(p_j) + w J_{dmoc}(p_j \to p_j) \le w \min_{i \ne j} J_{dmoc}(p_j \to p_i),
+
+    the decision is "stay" whatever the other candidates' MPC costs are, and they are
+    not solved. The choice, the applied plan and therefore the whole run are those of
+    :class:`~workbench.policy.SwitchingPolicy` (``tests/test_report.py`` checks it); the
+    record of such a decision holds the staying candidate only. The first decision is
+    always scored in full, since :func:`first_decision_by_weight` re-scores it.
+
+    Once the state has decayed (after the paper's first transfer, within half a time
+    unit), every decision is of this kind: the switching run then costs little more
+    than a fixed one.
+    """
+
+    def _decide(self, step: int, x: np.ndarray, u_prev: float) -> None:
+        tab, w = self.table, self.scenario.transfer_weight
+        j = tab.index(self.position)
+        moves = [tab.cost[j, i] for i in range(len(tab.positions)) if i != j]
+        if self.decisions and moves:
+            sol = self.mpc.solve(x, self._stay(), u_prev=u_prev, fast=self.fast)
+            stay = sol.cost + w * tab.cost[j, j]
+            if sol.ok and stay <= w * min(moves):
+                c = Candidate(
+                    self.position, float(sol.cost), float(tab.cost[j, j]), stay, sol.status
+                )
+                self.decisions.append(
+                    Decision(step, step * self.scenario.dt, self.position, (c,), self.position)
+                )
+                self.plan = sol
+                return
+        super()._decide(step, x, u_prev)
+
+
+def simulate_switching(study: Study, steps: int) -> History:
+    """The switching closed loop of ``study.scenario`` with :class:`BoundedPolicy`."""
+    sc = study.scenario
+    policy = BoundedPolicy(sc, study.mpc, study.table, fast=study.fast)
+    return closed_loop(
+        study.mpc,
+        study.plant,
+        sc.initial_condition,
+        steps,
+        policy,
+        decisions=lambda: tuple(policy.decisions),
+        fast=study.fast,
+    )
+
+
+def _study_at(base: Study, start: float) -> Study:
+    """The study of ``base.scenario`` with the arm starting at ``start``.
+
+    The model, the MPC, the plant and the transfer table do not depend on the start
+    position, so the new study re-uses the ones ``base`` has built.
+    """
+    sc = dataclasses.replace(base.scenario, start_position=start)
+    study = Study(sc)
+    for name in ("model", "mpc", "plant", "table"):
+        vars(study)[name] = getattr(base, name)  # fills the cached properties
+    return study
+
+
+def run_study(
+    scenario: Scenario, steps: int = 250, progress: bool = False, fair: bool = True
+) -> StudyResult:
+    """Run the switching policy and every fixed position for ``steps`` samples.
+
+    With ``fair`` (the default) the switching policy also runs from every other
+    prespecified position, so that each start position has its switching run and its
+    fixed run (:attr:`StudyResult.from_start`).
+    """
     study = Study(scenario)
-    runs = ["switching", *scenario.positions]
+    p0 = scenario.start_position
+    others = [p for p in scenario.positions if p != p0] if fair else []
+    runs = ["switching", *scenario.positions, *(("from", p) for p in others)]
     bar = tqdm(runs, desc="paper study", disable=not progress)
-    switching, fixed = None, {}
+    switching, fixed, from_start = None, {}, {}
     for run in bar:
-        bar.set_postfix_str("switching" if run == "switching" else f"fixed at {run:g}")
         if run == "switching":
-            switching = simulate(scenario, steps, "switching", study=study)
+            bar.set_postfix_str(f"switching from {p0:g}")
+            switching = simulate_switching(study, steps)
+        elif isinstance(run, tuple):
+            bar.set_postfix_str(f"switching from {run[1]:g}")
+            s = _study_at(study, run[1])
+            from_start[run[1]] = simulate_switching(s, steps)
         else:
+            bar.set_postfix_str(f"fixed at {run:g}")
             fixed[run] = simulate(scenario, steps, "fixed", position=run, study=study)
-    return StudyResult(scenario, steps, switching, fixed)
+    if fair:
+        from_start[p0] = switching
+        from_start = {p: from_start[p] for p in scenario.positions}
+    return StudyResult(scenario, steps, switching, fixed, from_start)
 
 
 def summarize(hist: History, scenario: Scenario) -> dict:
@@ -59,6 +163,7 @@ def summarize(hist: History, scenario: Scenario) -> dict:
         "max_abs_input": hist.max_abs_input,
         "input_bound": max(abs(b) for b in scenario.u_bounds),
         "worst_violation": hist.worst_violation(scenario.x_bounds),
+        "max_slack": float(np.max(hist.slack)) if hist.slack.size else 0.0,
         "final_l2_norm": float(hist.l2_norm[-1]),
         "decisions": len(hist.decisions),
         "moves": moves,
@@ -66,52 +171,129 @@ def summarize(hist: History, scenario: Scenario) -> dict:
     }
 
 
+def first_prediction(hist: History) -> dict | None:
+    """The first decision's prediction for its choice, against the closed loop.
+
+    ``predicted`` is :math:`J_{mmpc}` of the chosen candidate (the MPC's optimal value,
+    the dual-mode infinite tail included); ``closed_loop`` is the run's cost. They
+    compare when the decision is at t = 0 and no later move follows (``later_moves``).
+    """
+    if not hist.decisions:
+        return None
+    d = hist.decisions[0]
+    chosen = next(c for c in d.candidates if c.position == d.choice)
+    later = sum(1 for e in hist.decisions[1:] if e.moves)
+    return {
+        "time": d.time,
+        "from": d.current,
+        "to": d.choice,
+        "predicted": chosen.mpc_cost,
+        "closed_loop": hist.cost,
+        "relative_difference": (hist.cost - chosen.mpc_cost) / hist.cost,
+        "later_moves": later,
+        "candidates": {
+            c.position: c.mpc_cost if c.feasible else float("inf") for c in d.candidates
+        },
+    }
+
+
+def unstable_nodes(scenario: Scenario, study: Study | None = None) -> list[dict]:
+    """Prespecified positions on a node of an unstable mode (Remark 1 of the paper).
+
+    One row per position :math:`p` and unstable mode :math:`n` with
+    :math:`\\phi_n(p) = 0`: the actuator at :math:`p` cannot steer that mode. ``content``
+    is the initial profile's coordinate in that mode, relative to its norm.
+    """
+    study = study if study is not None else Study(scenario)
+    model = study.model
+    x0 = model.project(scenario.initial_condition)
+    scale = float(np.linalg.norm(x0)) or 1.0
+    rows = []
+    slow = np.arange(model.n_modes)[model.slow]
+    for p in scenario.positions:
+        b = model.input_vector(p)
+        for n in slow:
+            if abs(b[n]) < 1e-9:
+                rows.append({"position": p, "mode": int(n), "content": float(x0[n] / scale)})
+    return rows
+
+
 def comparison(result: StudyResult) -> dict:
-    """Summaries of every run, the best fixed position, and why switching wins or not."""
+    """Every run's numbers, the fair comparison, the predictions, and the summary text."""
     sc = result.scenario
     runs = {"switching": summarize(result.switching, sc)}
     for p, h in result.fixed.items():
         runs[f"fixed {p:g}"] = summarize(h, sc)
     best_p = min(result.fixed, key=lambda p: result.fixed[p].cost)
-    best, sw = result.fixed[best_p].cost, result.switching.cost
-    p0 = sc.start_position
-    stay = result.fixed[p0].cost
-    lines = [
-        f"Against never moving from the start position {p0:g} (cost {stay:.4g}), the "
-        f"switching policy's closed-loop cost {sw:.4g} is "
-        + (f"{stay / sw:.3g} times lower." if sw < stay else "not lower.")
-    ]
-    if sw < best:
-        lines.append(
-            f"It is also below the best fixed position ({best_p:g}: {best:.4g}), by "
-            f"{100 * (best - sw) / best:.2g} %."
+    fair = []
+    for p, h in result.from_start.items():
+        s = summarize(h, dataclasses.replace(sc, start_position=p))
+        fair.append(
+            {
+                "start": p,
+                "switching_cost": h.cost,
+                "fixed_cost": result.fixed[p].cost,
+                "ratio": result.fixed[p].cost / h.cost,
+                "path": [p] + [m["to"] for m in s["moves"]],
+                "moves": s["moves"],
+            }
         )
-    else:
-        lines.append(
-            f"It is not below the best fixed position ({best_p:g}: {best:.4g}). A fixed "
-            f"run starts with the actuator already at its position, while the switching "
-            f"run starts at {p0:g} and must get there: its cost counts the samples in "
-            "transit, and the policy (30) is greedy, scoring each candidate by the MPC cost "
-            "the 15-mode model predicts over one horizon from where the arm is, plus the "
-            "transfer cost. "
-            + (
-                f"At {best_p:g} the actuator sits on a node of an unstable mode "
-                "(Remark 1); the symmetric initial profile has no content in that mode, so "
-                "a run that starts there never needs to reach it, but an arm that travels "
-                "there excites it on the way and must cancel it before it arrives."
-                if _on_unstable_node(sc, best_p)
-                else ""
-            )
-        )
-    verdict = " ".join(lines)
-    return {
+    predictions = []
+    runs_by_start = result.from_start or {sc.start_position: result.switching}
+    for h in runs_by_start.values():
+        pred = first_prediction(h)
+        if pred is not None:
+            predictions.append(pred)
+    summary = {
         "scenario": asdict(sc),
         "first_decision_by_weight": first_decision_by_weight(result.switching),
         "steps": result.steps,
         "time": result.steps * sc.dt,
         "runs": runs,
         "best_fixed_position": best_p,
-        "verdict": verdict,
+        "fair": fair,
+        "predictions": predictions,
+        "unstable_nodes": unstable_nodes(sc),
+    }
+    summary["verdict"] = explain(summary)
+    return summary
+
+
+def binding_run(result: StudyResult) -> tuple[str, History] | None:
+    """A fixed run in which the point constraint binds (its slack is active).
+
+    The actuator left at the start position if the constraint binds there (in the
+    paper's study: fixed at 0.1, whose x(0.41) reaches -1.08), else the fixed run with
+    the largest slack; ``None`` if no fixed run needs slack. The constraint figure shows
+    it beside the switching run.
+    """
+    p0 = result.scenario.start_position
+    if p0 in result.fixed and np.max(result.fixed[p0].slack) > 0:
+        return f"actuator fixed at {p0:g} (never moving)", result.fixed[p0]
+    p = max(result.fixed, key=lambda p: float(np.max(result.fixed[p].slack)))
+    h = result.fixed[p]
+    return (f"actuator fixed at {p:g}", h) if np.max(h.slack) > 0 else None
+
+
+def study_figures(result: StudyResult, summary: dict, log: bool = True) -> dict:
+    """Figs. 3–5, the constraint and the comparison of a study, by their file names."""
+    from .plots import study as plots
+
+    sc, h = result.scenario, result.switching
+    binding = binding_run(result)
+    return {
+        "fig3_profile.png": plots.plot_profile(h),
+        "fig4_input.png": plots.plot_input(h, sc.u_bounds),
+        "fig5_arm.png": plots.plot_arm(h, sc.positions),
+        "constraint.png": plots.plot_constraint(
+            h,
+            sc.x_bounds,
+            sc.constraint_point,
+            label=f"switching policy from {sc.start_position:g}",
+            binding=binding[1] if binding else None,
+            binding_label=binding[0] if binding else "",
+        ),
+        "comparison.png": plots.plot_comparison(summary, log=log),
     }
 
 
@@ -138,44 +320,6 @@ def first_decision_by_weight(hist: History, weights=WEIGHT_SWEEP) -> list[dict]:
             best = current
         rows.append({"weight": w, "choice": d.candidates[best].position})
     return rows
-
-
-def _on_unstable_node(sc: Scenario, p: float) -> bool:
-    """Whether some unstable mode's eigenfunction vanishes at ``p`` (Remark 1)."""
-    model = Study(sc).model
-    return bool(np.any(np.abs(model.input_vector(p)[model.slow]) < 1e-9))
-
-
-def _markdown(summary: dict) -> str:
-    lines = [
-        "# Paper study: switching policy versus a fixed actuator",
-        "",
-        f"{summary['steps']} samples ({summary['time']:g} time units). Cost is "
-        "Σ Q‖x‖²_L2 + R u² on the high-fidelity plant's state.",
-        "",
-        "| run | cost | max abs u | worst violation | final L2 norm | non-optimal MPC | moves |",
-        "|---|---:|---:|---:|---:|---:|---|",
-    ]
-    for name, r in summary["runs"].items():
-        moves = ", ".join(f"{m['from']:g}→{m['to']:g} at t={m['time']:.3g}" for m in r["moves"])
-        lines.append(
-            f"| {name} | {r['cost']:.6g} | {r['max_abs_input']:.4g} | "
-            f"{r['worst_violation']:.3g} | {r['final_l2_norm']:.3g} | "
-            f"{r['non_optimal_steps']} | {moves or '—'} |"
-        )
-    lines += ["", summary["verdict"], ""]
-    sweep = summary.get("first_decision_by_weight") or []
-    if sweep:
-        w0 = summary["scenario"]["transfer_weight"]
-        lines += [
-            f"First decision for other transfer weights w (the run used w = {w0:g}):",
-            "",
-            "| w | " + " | ".join(f"{r['weight']:g}" for r in sweep) + " |",
-            "|---|" + "---:|" * len(sweep),
-            "| arm goes to | " + " | ".join(f"{r['choice']:g}" for r in sweep) + " |",
-            "",
-        ]
-    return "\n".join(lines)
 
 
 def _jsonable(obj):
@@ -208,31 +352,51 @@ def write_summary(summary: dict, out: Path) -> tuple[Path, Path]:
 
 
 def fig2_transfer(scenario: Scenario):
-    """Fig. 2: the DMOC transfer 0.1 → 0.3 of the scenario's arm, with the continuous
-    minimum-energy optimum (:mod:`workbench.reference.arm`) overlaid."""
+    """Fig. 2: a DMOC transfer of the scenario's arm between its first two positions.
+
+    From ``positions[0]`` to ``positions[1]`` (0.1 → 0.3 in the paper's study; a single
+    position is held), rest to rest in :math:`N_d h`, with the continuous minimum-energy
+    optimum (:mod:`workbench.reference.arm`) overlaid.
+    """
     from .plots import dmoc as plots
 
     sc = scenario
     arm = Arm(mass=sc.arm_mass, damping=sc.arm_damping, stiffness=sc.arm_stiffness)
-    start, end = FIG2_TRANSFER
+    start, end = transfer_positions(sc)
     sol = build_dmoc(arm, start, end, steps=sc.dmoc_steps, dt=sc.dt, alpha=sc.alpha).solve()
     exact = min_energy_transfer(arm, start, 0.0, end, 0.0, sc.transfer_time)
-    t = np.linspace(0.0, sc.transfer_time, 201)
+    t = np.linspace(0.0, sc.transfer_time, 101)
     x = exact.state(t)
     reference = {"t": t, "q": x[:, 0], "v": x[:, 1], "u": exact.control(t)}
     title = (
-        f"Fig. 2: DMOC transfer {start:g} → {end:g}, N_d = {sc.dmoc_steps}, h = {sc.dt:g}, "
-        f"α = {sc.alpha:g}\narm M = {arm.mass:g}, C = {arm.damping:g}, K = {arm.stiffness:g}"
+        f"Fig. 2: DMOC transfer {start:g} → {end:g}, $N_d$ = {sc.dmoc_steps}, "
+        f"h = {sc.dt:g}, α = {sc.alpha:g}\narm M = {arm.mass:g}, C = {arm.damping:g}, "
+        f"K = {arm.stiffness:g}"
     )
     return plots.plot_transfer(sol, reference=reference, title=title)
 
 
+def transfer_positions(scenario: Scenario) -> tuple[float, float]:
+    """The transfer Fig. 2 shows: the scenario's first position to its second."""
+    p = scenario.positions
+    return (p[0], p[1]) if len(p) > 1 else (p[0], p[0])
+
+
+#: The oscillator of :func:`energy_figure`: unit mass, ω = 2π, undamped; step and steps.
+ENERGY_OSCILLATOR = {"mass": 1.0, "stiffness": (2 * np.pi) ** 2, "dt": 0.005, "steps": 10_000}
+
+
 def energy_figure():
-    """Why DMOC: the energy of the free flow of a unit oscillator (ω = 2π, ωh = 0.0314)
-    over 10⁴ steps (50 periods), variational integrators against explicit Euler."""
+    """Why DMOC: the energy error of the free flow of a unit oscillator.
+
+    Not the actuator arm (whose ωT ≈ 0.06 shows nothing in a transfer): a unit mass with
+    K = (2π)², so ω = 2π, undamped, h = 0.005 (ωh = 0.031), 10⁴ steps (50 periods);
+    variational integrators against explicit Euler.
+    """
     from .plots import dmoc as plots
 
-    osc, h, n = Arm(mass=1.0, stiffness=(2 * np.pi) ** 2), 0.005, 10_000
+    o = ENERGY_OSCILLATOR
+    osc, h, n = Arm(mass=o["mass"], stiffness=o["stiffness"]), o["dt"], o["steps"]
     t_free, q_vi, v_vi = integrate(osc, 1.0, 0.0, h, n, alpha=0.5)
     _, q_se, v_se = integrate(osc, 1.0, 0.0, h, n, alpha=0.0)
     _, q_eu, v_eu = euler(osc, 1.0, 0.0, h, n)
@@ -241,7 +405,12 @@ def energy_figure():
         "variational, α = 0": energy(osc, q_se, v_se),
         "explicit Euler": energy(osc, q_eu, v_eu),
     }
-    return plots.plot_energy(t_free, energies, title="Why DMOC: energy of the free flow")
+    omega = np.sqrt(osc.stiffness / osc.mass)
+    title = (
+        "Why DMOC: energy error of the free flow of a unit oscillator, not the arm\n"
+        f"M = 1, K = (2π)², ω = 2π, undamped; h = {h:g}, ωh = {omega * h:.3f}, {n:,} steps"
+    )
+    return plots.plot_energy(t_free, energies, title=title)
 
 
 def write_dmoc_figures(scenario: Scenario, out: Path) -> list[Path]:
