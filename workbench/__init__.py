@@ -6,6 +6,8 @@ The modules follow the paper:
 * :mod:`workbench.galerkin` — the PDE, its modal basis and exact discretization (§II-B, C).
 * :mod:`workbench.plant` — an independent high-fidelity plant used as the truth.
 * :mod:`workbench.mmpc` — modal MPC with slack-softened point-state constraints (§II-D).
+* :mod:`workbench.observer`, :mod:`workbench.output_feedback` — point sensors, a modal
+  Kalman filter and output feedback (the paper's future work).
 * :mod:`workbench.scenario`, :mod:`workbench.policy` — the paper's study and the actuator
   activation policy (§III, eq. 30).
 """
@@ -14,6 +16,7 @@ from .dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
 from .errors import InfeasibleError, SolveError
 from .galerkin import ModalModel, ReactionDiffusion, dynamics_constraints, modal_model
 from .mmpc import MMPCProblem, MMPCSolution, build_mmpc
+from .observer import Observer, build_observer
 from .plant import FiniteElementPlant, ModalPlant, PlantRun
 from .policy import simulate
 from .scenario import Scenario, load_scenario, paper_scenario
@@ -27,6 +30,7 @@ __all__ = [
     "MMPCSolution",
     "ModalModel",
     "ModalPlant",
+    "Observer",
     "PlantRun",
     "ReactionDiffusion",
     "Scenario",
@@ -34,6 +38,7 @@ __all__ = [
     "TransferSolution",
     "build_dmoc",
     "build_mmpc",
+    "build_observer",
     "dynamics_constraints",
     "load_scenario",
     "modal_model",

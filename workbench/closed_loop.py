@@ -23,6 +23,11 @@ If an MPC problem is infeasible at some step (it should not be when the loop is
 stabilized, but a student can set bounds that make it so), the loop applies the next
 input of the last feasible plan, shifted by one step, and records the status; it
 raises :class:`~workbench.errors.SolveError` only when no feasible plan exists at all.
+
+With a ``feedback`` (:class:`~workbench.output_feedback.OutputFeedback`) the loop runs
+output feedback instead: the plant is read at the sensors and the MPC and the schedule
+get the Kalman filter's estimate :math:`\hat x(i|i)` in place of
+:math:`\mathcal{P}_n x_{\text{plant}}(t_i)`; the record keeps both.
 """
 
 from __future__ import annotations
@@ -73,6 +78,11 @@ class History:
         The MPC status at each step.
     decisions : tuple
         Decisions of the actuator activation policy, empty for a fixed actuator.
+    estimate : ndarray, shape (n, T+1)
+        The modal state the controller was given: the filter's :math:`\\hat x(i|i)` under
+        output feedback, equal to ``modes`` under full-state feedback.
+    measurements : ndarray, shape (m, T+1)
+        The sensor readings :math:`y(i)` (m = 0 under full-state feedback).
     """
 
     t: np.ndarray
@@ -87,6 +97,8 @@ class History:
     cost: float
     status: tuple[str, ...]
     decisions: tuple = field(default=())
+    estimate: np.ndarray | None = None
+    measurements: np.ndarray | None = None
 
     @property
     def max_abs_input(self) -> float:
@@ -99,6 +111,17 @@ class History:
         v = np.maximum(self.constraint_value - high, low - self.constraint_value)
         return float(max(0.0, np.max(v)))
 
+    @property
+    def estimation_error(self) -> np.ndarray:
+        r""":math:`\|\hat x(i|i) - \mathcal{P}_n x_{plant}(t_i)\|` at each sample, shape (T+1,).
+
+        The Euclidean norm over the model's n modes, which by Parseval is the L2 norm of
+        the profile error within those modes. Zeros under full-state feedback.
+        """
+        if self.estimate is None:
+            return np.zeros(self.t.size)
+        return np.linalg.norm(self.estimate - self.modes, axis=0)
+
 
 def closed_loop(
     mpc,
@@ -110,6 +133,7 @@ def closed_loop(
     decisions: Callable[[], tuple] | None = None,
     n_grid: int = 101,
     fast: bool = False,
+    feedback=None,
 ) -> History:
     """Run the MPC ``mpc`` in closed loop with ``plant`` for ``steps`` samples.
 
@@ -122,6 +146,9 @@ def closed_loop(
     ``mpc`` is an :class:`~workbench.mmpc.MMPCProblem`: the loop uses its ``model``,
     ``horizon``, ``constraint_point``, the current weights ``Q`` and ``R`` (floats), and
     ``solve(x0, positions, u_prev=...)``.
+
+    ``feedback``, an :class:`~workbench.output_feedback.OutputFeedback`, makes it an
+    output-feedback loop (see the module docstring); None (default) is full state.
     """
     T = check.integer_at_least("steps", steps, 1)
     model = mpc.model
@@ -135,6 +162,7 @@ def closed_loop(
     n = model.n_modes
 
     modes = np.empty((n, T + 1))
+    estimate = np.empty((n, T + 1))
     value = np.empty(T + 1)
     norm = np.empty(T + 1)
     u = np.empty(T)
@@ -150,6 +178,9 @@ def closed_loop(
         x = plant.modal_coordinates(s, n)
         modes[:, i], value[i], norm[i] = x, plant.point_value(s, zeta_c), plant.l2_norm(s)
         profile[i] = plant.profile(s, z)
+        if feedback is not None:  # output feedback: the controller gets the estimate
+            x = feedback.estimate(plant, s, u_prev, position[i - 1] if i else None)
+        estimate[:, i] = x
         path = np.asarray(schedule(i, x, u_prev), dtype=float)
         sol = getattr(schedule, "plan", None)  # see Schedule
         if sol is None:
@@ -174,6 +205,12 @@ def closed_loop(
         plant.l2_norm(s),
     )
     profile[T] = plant.profile(s, z)
+    if feedback is None:
+        estimate[:, T] = modes[:, T]
+        measurements = np.empty((0, T + 1))
+    else:
+        estimate[:, T] = feedback.estimate(plant, s, u[T - 1], position[T - 1])
+        measurements = np.array(feedback.measurements).T
     cost = float(np.sum(Q * norm[:T] ** 2 + R * u**2))
     return History(
         t=np.arange(T + 1) * model.dt,
@@ -188,6 +225,8 @@ def closed_loop(
         cost=cost,
         status=tuple(status),
         decisions=decisions() if decisions is not None else (),
+        estimate=estimate,
+        measurements=measurements,
     )
 
 
@@ -199,9 +238,17 @@ def simulate_fixed(
     steps: int,
     progress: bool = False,
     fast: bool = False,
+    feedback=None,
 ) -> History:
     """Closed loop with the actuator held at ``position`` throughout."""
     path = np.full(mpc.horizon, float(mpc.model.pde.check_position("position", position)))
     return closed_loop(
-        mpc, plant, x0_profile, steps, lambda i, x, u: path, progress=progress, fast=fast
+        mpc,
+        plant,
+        x0_profile,
+        steps,
+        lambda i, x, u: path,
+        progress=progress,
+        fast=fast,
+        feedback=feedback,
     )

@@ -44,6 +44,8 @@ from .closed_loop import History, closed_loop, simulate_fixed
 from .dmoc import Arm, build_dmoc
 from .galerkin import ModalModel, modal_model
 from .mmpc import MMPCProblem, build_mmpc
+from .observer import Observer
+from .output_feedback import OutputFeedback, backed_off_bounds, scenario_observer
 from .plant import FiniteElementPlant, ModalPlant
 from .scenario import Scenario
 
@@ -221,7 +223,7 @@ class Study:
             Q=sc.Q,
             R=sc.R,
             u_bounds=sc.u_bounds,
-            x_bounds=sc.x_bounds,
+            x_bounds=self.x_bounds,
             constraint_point=sc.constraint_point,
             slack_weight=sc.slack_weight,
             slack_quadratic_weight=sc.slack_quadratic_weight,
@@ -230,6 +232,26 @@ class Study:
             cost_modes=sc.cost_modes,
             formulation=sc.mpc_formulation,
             solver=sc.mpc_solver,
+        )
+
+    @cached_property
+    def observer(self) -> Observer | None:
+        """The Kalman filter of output feedback, or None (full state: no sensors)."""
+        return scenario_observer(self.scenario, self.model)
+
+    @property
+    def x_bounds(self) -> tuple[float, float]:
+        """The point bounds the MPC enforces: the scenario's, backed off under output feedback."""
+        sc = self.scenario
+        return backed_off_bounds(sc.x_bounds, self.observer, sc.constraint_point, sc.backoff)
+
+    def feedback(self) -> OutputFeedback | None:
+        """A fresh sensing-and-estimation record for one run (None for full state)."""
+        sc = self.scenario
+        if self.observer is None:
+            return None
+        return OutputFeedback(
+            self.observer, sc.measurement_noise, sc.noise_seed, sc.initial_estimate
         )
 
     @property
@@ -276,6 +298,11 @@ def simulate(
         Show a progress bar.
     study : Study, optional
         Pre-built objects for this scenario, re-used across calls (the sliders do this).
+
+    With ``scenario.sensors`` the loop runs output feedback
+    (:mod:`workbench.output_feedback`): the plant is read at the sensors, the MPC gets
+    the Kalman filter's estimate, and the History records ``estimate`` and
+    ``measurements``.
     """
     steps = check.integer_at_least("steps", steps, 1)
     if policy not in POLICIES:
@@ -287,7 +314,16 @@ def simulate(
     x0 = scenario.initial_condition
     if policy == "fixed":
         p = scenario.start_position if position is None else position
-        return simulate_fixed(study.mpc, plant, x0, p, steps, progress=progress, fast=study.fast)
+        return simulate_fixed(
+            study.mpc,
+            plant,
+            x0,
+            p,
+            steps,
+            progress=progress,
+            fast=study.fast,
+            feedback=study.feedback(),
+        )
     if position is not None:
         raise ValueError("position is only used with policy='fixed'")
     schedule = SwitchingPolicy(scenario, study.mpc, study.table, fast=study.fast)
@@ -300,4 +336,5 @@ def simulate(
         progress=progress,
         decisions=lambda: tuple(schedule.decisions),
         fast=study.fast,
+        feedback=study.feedback(),
     )

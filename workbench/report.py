@@ -1,14 +1,21 @@
-"""The paper's simulation study as a reproducible report (the workbench's main job).
+r"""The paper's simulation study as a reproducible report (the workbench's main job).
 
 :func:`run_study` runs the switching policy and the actuator fixed at each prespecified
 position on the same scenario; :func:`summarize` turns a run into the numbers the
 summary reports; :func:`write_report` writes the figures and the Markdown/JSON summary.
+
+With sensors (output feedback, :mod:`workbench.output_feedback`) the study also runs
+the switching policy with full-state feedback, and, when the scenario backs off the
+point bounds, without the back-off, so that the summary's output-feedback section can
+compare cost, the worst violation of :math:`x(\zeta_c)` on the true plant and the
+estimation error.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +23,7 @@ from tqdm.auto import tqdm
 
 from .closed_loop import History
 from .dmoc import Arm, build_dmoc, energy, integrate
+from .errors import SolveError
 from .policy import Study, simulate
 from .reference.arm import euler, min_energy_transfer
 from .scenario import Scenario
@@ -32,6 +40,10 @@ class StudyResult:
     steps: int
     switching: History
     fixed: dict[float, History]
+    #: Output feedback only: fixed positions whose loop had no feasible MPC plan, with why.
+    failed: dict[float, str] = field(default_factory=dict)
+    #: Output feedback only: the switching runs it is compared with, by name.
+    references: dict[str, History] = field(default_factory=dict)
 
 
 def run_study(scenario: Scenario, steps: int = 250, progress: bool = False) -> StudyResult:
@@ -39,14 +51,33 @@ def run_study(scenario: Scenario, steps: int = 250, progress: bool = False) -> S
     study = Study(scenario)
     runs = ["switching", *scenario.positions]
     bar = tqdm(runs, desc="paper study", disable=not progress)
-    switching, fixed = None, {}
+    switching, fixed, failed = None, {}, {}
     for run in bar:
         bar.set_postfix_str("switching" if run == "switching" else f"fixed at {run:g}")
         if run == "switching":
             switching = simulate(scenario, steps, "switching", study=study)
-        else:
+        elif not scenario.sensors:
             fixed[run] = simulate(scenario, steps, "fixed", position=run, study=study)
-    return StudyResult(scenario, steps, switching, fixed)
+        else:
+            # From an estimate, a mode the actuator cannot reach is never exactly zero, so
+            # the terminal equality (29f) may fail at every step (Remark 1 meets noise).
+            try:
+                fixed[run] = simulate(scenario, steps, "fixed", position=run, study=study)
+            except SolveError as err:
+                failed[run] = str(err)
+    references = {}
+    if scenario.sensors:
+        for name, sc in reference_scenarios(scenario).items():
+            references[name] = simulate(sc, steps, "switching")
+    return StudyResult(scenario, steps, switching, fixed, failed, references)
+
+
+def reference_scenarios(scenario: Scenario) -> dict[str, Scenario]:
+    """The switching runs an output-feedback study is compared with, by name."""
+    refs = {"full state": dataclasses.replace(scenario, sensors=())}
+    if scenario.backoff > 0:
+        refs["output feedback, no back-off"] = dataclasses.replace(scenario, backoff=0.0)
+    return refs
 
 
 def summarize(hist: History, scenario: Scenario) -> dict:
@@ -103,8 +134,15 @@ def comparison(result: StudyResult) -> dict:
                 else ""
             )
         )
+    if result.failed:
+        lines.append(
+            "Under output feedback the actuator fixed at "
+            + ", ".join(f"{p:g}" for p in result.failed)
+            + " found no feasible MPC plan: it sits on a node of an unstable mode, which the "
+            "estimate never puts at exactly zero, so (29f) cannot hold (Remark 1)."
+        )
     verdict = " ".join(lines)
-    return {
+    out = {
         "scenario": asdict(sc),
         "first_decision_by_weight": first_decision_by_weight(result.switching),
         "steps": result.steps,
@@ -113,6 +151,11 @@ def comparison(result: StudyResult) -> dict:
         "best_fixed_position": best_p,
         "verdict": verdict,
     }
+    if sc.sensors:
+        from .output_feedback import summary_section
+
+        out["output_feedback"] = summary_section(result)
+    return out
 
 
 #: Transfer-cost weights for the "what if" table of the first decision.
@@ -164,6 +207,10 @@ def _markdown(summary: dict) -> str:
             f"{r['non_optimal_steps']} | {moves or '—'} |"
         )
     lines += ["", summary["verdict"], ""]
+    if "output_feedback" in summary:
+        from .output_feedback import markdown_section
+
+        lines += markdown_section(summary["output_feedback"])
     sweep = summary.get("first_decision_by_weight") or []
     if sweep:
         w0 = summary["scenario"]["transfer_weight"]

@@ -35,8 +35,10 @@ from .mmpc import (
     FORMULATIONS,
     QP_SOLVERS,
 )
+from .observer import DEFAULT_PROCESS_NOISE
 
 INITIAL_PROFILES = ("sine", "cosine", "gaussian")
+INITIAL_ESTIMATES = ("zero", "exact")
 PLANTS = ("finite_element", "modal")
 
 #: One line of plain text per field, for the command line's ``--help``.
@@ -75,6 +77,16 @@ FIELD_HELP = {
     "mpc_solver": "QP solver of the closed-loop MPC, e.g. DAQP or CLARABEL",
     "plant": "high-fidelity plant: finite_element or modal",
     "plant_resolution": "nodes of the finite-element plant, or modes of the modal plant",
+    "sensors": "point sensor positions for output feedback, distinct, in [0, l]: "
+    "s1,s2,...; empty (the default) for full-state feedback as in the paper",
+    "measurement_noise": "standard deviation sigma_v of each sensor reading, >= 0",
+    "process_noise": "standard deviation sigma_w of the modal process noise the Kalman "
+    "filter assumes per sample, >= 0 (the plant itself is not disturbed)",
+    "noise_seed": "seed of the measurement noise, >= 0 (same seed, same run)",
+    "initial_estimate": "the filter's initial estimate: zero, or exact (the plant's "
+    "true modal state)",
+    "backoff": "k of the back-off k*sigma at zeta_c: the point bounds are tightened by k "
+    "times the filter's standard deviation there, >= 0",
 }
 
 #: Default weight of the transfer cost in (30); see :attr:`Scenario.transfer_weight`.
@@ -155,6 +167,27 @@ class Scenario:
         The high-fidelity plant: P1 finite elements, or a many-mode modal model.
     plant_resolution : int
         Nodes of the finite-element plant, or modes of the modal plant.
+    sensors : tuple of float
+        Point sensor positions :math:`\zeta_j` for output feedback
+        (:mod:`workbench.observer`). Empty, the default, is full-state feedback as in the
+        paper; otherwise the plant is read at the sensors and the MPC gets the Kalman
+        filter's estimate.
+    measurement_noise : float
+        Standard deviation :math:`\sigma_v` of each reading, in state units; applied to
+        the readings and assumed by the filter.
+    process_noise : float
+        Standard deviation :math:`\sigma_w` of the noise on each modal coordinate per
+        sample that the filter assumes (:data:`~workbench.observer.DEFAULT_PROCESS_NOISE`);
+        the plant is not disturbed.
+    noise_seed : int
+        Seed of the measurement noise: the same seed gives a bit-identical run.
+    initial_estimate : {"zero", "exact"}
+        The filter's prior :math:`\hat x(0|-1)`: zero (nothing known), or the plant's
+        true modal state (for checks).
+    backoff : float
+        k of the back-off: with sensors, the MPC's point bounds become
+        :math:`x^{min} + k\sigma_c \le x(\zeta_c) \le x^{max} - k\sigma_c`,
+        :math:`\sigma_c` the filter's standard deviation of :math:`\hat x(\zeta_c)`.
     """
 
     kappa: float = 0.15
@@ -191,6 +224,12 @@ class Scenario:
     mpc_solver: str = "DAQP"
     plant: str = "finite_element"
     plant_resolution: int = 401
+    sensors: tuple[float, ...] = ()
+    measurement_noise: float = 0.0
+    process_noise: float = DEFAULT_PROCESS_NOISE
+    noise_seed: int = 0
+    initial_estimate: str = "zero"
+    backoff: float = 0.0
 
     def __post_init__(self) -> None:
         # Normalize sequences to tuples of floats so that the dataclass stays hashable.
@@ -243,6 +282,29 @@ class Scenario:
         if self.plant not in PLANTS:
             raise ValueError(f"plant must be one of {PLANTS}, got {self.plant!r}")
         check.integer_at_least("plant_resolution", self.plant_resolution, 2 * self.n_modes + 1)
+        self._check_output_feedback()
+
+    def _check_output_feedback(self) -> None:
+        """The fields of output feedback (:mod:`workbench.observer`)."""
+        try:
+            object.__setattr__(self, "sensors", tuple(float(v) for v in self.sensors))
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"sensors must be a sequence of numbers, got {self.sensors!r}"
+            ) from None
+        for v in self.sensors:
+            check.in_interval("sensors", v, 0.0, self.length)
+        if len(set(self.sensors)) != len(self.sensors):
+            raise ValueError(f"sensors must be distinct, got duplicates in {self.sensors}")
+        check.nonnegative("measurement_noise", self.measurement_noise)
+        check.nonnegative("process_noise", self.process_noise)
+        check.integer_at_least("noise_seed", self.noise_seed, 0)
+        if self.initial_estimate not in INITIAL_ESTIMATES:
+            raise ValueError(
+                f"initial_estimate must be one of {INITIAL_ESTIMATES}, "
+                f"got {self.initial_estimate!r}"
+            )
+        check.nonnegative("backoff", self.backoff)
 
     def _check_positions(self) -> None:
         p = self.positions
@@ -377,6 +439,7 @@ __all__ = [
     "BOUNDARIES",
     "DEFAULT_TRANSFER_WEIGHT",
     "FIELD_HELP",
+    "INITIAL_ESTIMATES",
     "INITIAL_PROFILES",
     "PLANTS",
     "Scenario",
