@@ -184,3 +184,20 @@ def test_study_summary_compares_output_feedback_with_full_state():
     # 0.5 is on the node of phi_1: from a noisy estimate (29f) fails there
     assert 0.5 in result.failed
     assert "output_feedback" not in comparison(run_study(dataclasses.replace(sc, sensors=()), 5))
+
+
+def test_output_feedback_panel_reruns_and_refuses_a_blind_sensor_set():
+    from workbench.panels_observer import output_feedback_panel
+
+    panel = output_feedback_panel(_scenario(), steps=20)
+    assert panel.error is None and len(panel.figures) == 2
+    assert panel.numbers["max estimation error"] > panel.numbers["final estimation error"]
+    assert panel.numbers["cost, full state"] > 0
+    panel.set(sensor_1=0.5, sensor_2=0.5, sensor_3=0.5)
+    panel.run()
+    assert "sensors" in panel.error and "unstable mode" in panel.error
+    panel.set(sensor_1=0.3, sensor_2=0.6, sensor_3=0.9, backoff=2.0, n_modes=8)
+    panel.run()
+    assert panel.error is None
+    bundle = panel._repr_mimebundle_()
+    assert "image/png" in bundle

@@ -8,14 +8,17 @@ One small PNG per notebook, drawn with the same workbench calls the notebook mak
 * ``02_galerkin.png`` — the modal models converging to the finite-element plant;
 * ``03_mmpc.png`` — one MMPC plan from sin(πζ), actuator at 0.1;
 * ``04_switching_policy.png`` — Fig. 5, the arm moved by the activation policy (30);
-* ``05_paper_study.png`` — Fig. 3, the state of the PDE in the closed loop.
+* ``05_paper_study.png`` — Fig. 3, the state of the PDE in the closed loop;
+* ``06_output_feedback.png`` — the Kalman filter's estimate against the true modes.
 
-It takes about half a minute (one 250-sample switching run).
+It takes about half a minute (one 250-sample switching run, one 150-sample one with
+output feedback).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -26,6 +29,7 @@ import workbench as wb  # noqa: E402
 from workbench.plant import open_loop_study  # noqa: E402
 from workbench.plots.galerkin import plot_convergence  # noqa: E402
 from workbench.plots.mmpc import plot_plan  # noqa: E402
+from workbench.plots.observer import plot_estimate  # noqa: E402
 from workbench.plots.study import plot_arm, plot_profile  # noqa: E402
 from workbench.policy import Study, simulate  # noqa: E402
 from workbench.report import fig2_transfer  # noqa: E402
@@ -41,12 +45,15 @@ def figures(steps: int = 250) -> dict:
     plan_fig = plot_plan(plan, title="MMPC plan from sin(πζ), actuator at 0.1")
 
     hist = simulate(sc, steps, "switching", study=study)
+    of = dataclasses.replace(sc, sensors=(0.2, 0.45, 0.8), measurement_noise=1e-3)
+    estimate = plot_estimate(simulate(of, 150, "switching"))
     return {
         "01_dmoc.png": fig2,
         "02_galerkin.png": convergence,
         "03_mmpc.png": plan_fig,
         "04_switching_policy.png": plot_arm(hist, sc.positions),
         "05_paper_study.png": plot_profile(hist),
+        "06_output_feedback.png": estimate,
     }
 
 

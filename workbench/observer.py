@@ -234,6 +234,29 @@ def gramian(a: np.ndarray, B: np.ndarray, steps: int) -> np.ndarray:
     return (B @ B.T) * s
 
 
+def gramian_scan(model: ModalModel, positions, steps: int = 50) -> tuple[np.ndarray, np.ndarray]:
+    r"""Smallest eigenvalue of the slow modes' Gramians, one sensor or actuator at each position.
+
+    For a sensor at :math:`\zeta` the observability Gramian of the unstable modes,
+    :math:`W_o = \sum_k (\tilde A_s^T)^k C_s^T C_s \tilde A_s^k` with
+    :math:`C_s = \phi_s(\zeta)`; for the actuator at :math:`q` the controllability
+    Gramian :math:`W_c = \sum_k \tilde A_s^k \tilde B_s(q) \tilde B_s(q)^T
+    (\tilde A_s^T)^k`, both over ``steps`` samples (:func:`gramian`). Where a position
+    sits on a node of an unstable mode, both vanish: the two faces of Remark 1.
+
+    Returns ``(observability, controllability)``, each of shape (len(positions),).
+    """
+    z = np.atleast_1d(model.pde.check_position("positions", positions))
+    a = model.A[model.slow]
+    obs, ctrl = np.empty(z.size), np.empty(z.size)
+    for k, p in enumerate(z):
+        C = model.point_functional(p)[model.slow][:, None]
+        B = model.B(p)[model.slow][:, None]
+        obs[k] = np.linalg.eigvalsh(gramian(a, C, steps)).min()
+        ctrl[k] = np.linalg.eigvalsh(gramian(a, B, steps)).min()
+    return np.maximum(obs, 0.0), np.maximum(ctrl, 0.0)
+
+
 def unobservable_unstable_modes(model: ModalModel, C: np.ndarray) -> list[int]:
     """Indices of the unstable modes whose column of C vanishes (the PBH test, see the module)."""
     C = np.asarray(C, dtype=float)
@@ -345,6 +368,7 @@ __all__ = [
     "Observer",
     "build_observer",
     "gramian",
+    "gramian_scan",
     "observability_gramian",
     "unobservable_unstable_modes",
 ]
