@@ -2,8 +2,10 @@
 
 Run: ``.venv/bin/python benchmarks/output_feedback.py [--steps 250] [--repeat 2]``.
 
-Three ratios, each against a reference measured in the same process (the best of
-``--repeat`` interleaved repetitions, so that a loaded machine hurts both sides alike):
+Three ratios, each against a reference measured in the same process: the best of
+``--repeat`` interleaved repetitions, timed in CPU seconds of this process
+(``time.process_time``; BLAS is held to one thread), because on a machine shared with
+other jobs the wall time mostly measures the neighbours:
 
 1. one switching closed loop with output feedback (3 sensors, sigma_v = 1e-3: readings,
    noise, the Kalman filter's update every sample) against the same loop with full state:
@@ -12,6 +14,10 @@ Three ratios, each against a reference measured in the same process (the best of
    output feedback against the same runs with full state;
 3. ``report.run_study`` with output feedback, which also runs the full-state switching
    loop that its summary compares with, against ``run_study`` with full state.
+
+Under output feedback the fixed run at 0.5 stops at its first sample (no feasible plan:
+the node of phi_1, Remark 1), which makes ratio 2 flatter the output-feedback study;
+ratio 1 is the cost of estimation itself.
 
 Target (issue 14): the study with output feedback takes at most 1.2x the full-state one.
 """
@@ -35,9 +41,10 @@ SENSORS = (0.2, 0.45, 0.8)
 
 
 def clock(fn) -> float:
-    t0 = time.perf_counter()
+    """CPU seconds of this process spent in ``fn()``."""
+    t0 = time.process_time()
     fn()
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def study_runs(sc, steps: int, study: Study) -> None:
@@ -87,13 +94,14 @@ def main(argv=None) -> None:
         ("the study's runs (switching + fixed)", "runs"),
         ("run_study (+ full-state comparison run)", "rs"),
     ]
-    print(f"{'':42s} {'full state':>11s} {'output fb':>10s} {'ratio':>7s}")
+    print(f"{'CPU seconds':42s} {'full state':>11s} {'output fb':>10s} {'ratio':>7s}")
     for label, key in rows:
         fs, ofb = best[f"{key}_fs"], best[f"{key}_of"]
         print(f"{label:42s} {fs:10.2f}s {ofb:9.2f}s {ofb / fs:7.2f}")
-    ratio = best["runs_of"] / best["runs_fs"]
-    verdict = "meets" if ratio <= 1.2 else "MISSES"
-    print(f"\nstudy's runs: {verdict} the 1.2x target (ratio {ratio:.2f})")
+    for key, label in (("loop", "one loop"), ("runs", "study's runs")):
+        ratio = best[f"{key}_of"] / best[f"{key}_fs"]
+        verdict = "meets" if ratio <= 1.2 else "MISSES"
+        print(f"{label}: {verdict} the 1.2x target (ratio {ratio:.2f})")
     ratio = best["rs_of"] / best["rs_fs"]
     verdict = "meets" if ratio <= 1.2 else "misses"
     print(f"with the summary's full-state comparison run: {verdict} it (ratio {ratio:.2f})")

@@ -29,7 +29,14 @@ factor k the MPC is built with the tightened bounds
 passed through :func:`~workbench.mmpc.build_mmpc`'s ``x_bounds`` (no new MPC parameter).
 One constant margin over the horizon: it covers the error of the estimate the plan starts
 from, not the open-loop growth of that error along the prediction nor the truncated
-modes' share of :math:`x(\zeta_c)`, which the full-state loop ignores too.
+modes' share of :math:`x(\zeta_c)`, which the full-state loop ignores too. A margin
+that puts the equilibrium :math:`x = 0` outside the tightened bounds makes the regulator
+fight them (the summary says so).
+
+**Remark 1 meets the estimate.** With the actuator fixed on a node of an unstable mode
+(0.5 for :math:`\phi_1`), full-state feedback works from a symmetric profile only
+because that mode's coordinate is exactly zero. An estimate never makes it exactly zero,
+so the terminal equality (29f) has no solution and the loop has no plan at all.
 """
 
 from __future__ import annotations
@@ -275,18 +282,29 @@ def summary_section(result) -> dict:
     ]
     if sc.backoff > 0:
         plain = runs["output feedback, no back-off"]
-        stops = of["worst_violation"] == 0.0
-        lines.append(
-            f"The back-off of {sc.backoff:g} sigma_c = {sc.backoff * sigma_c:.3g} "
-            + (
-                "keeps the true plant inside the bounds"
-                if stops
-                else f"does not stop the violations ({of['worst_violation']:.3g} left)"
+        if plain["worst_violation"] == 0.0:
+            effect = "had nothing to stop: the run without it kept the bounds too"
+        elif of["worst_violation"] == 0.0:
+            effect = (
+                "stops the violations on the true plant (without it: "
+                f"{plain['worst_violation']:.3g})"
             )
-            + f" (without it: {plain['worst_violation']:.3g}), at a cost of "
-            f"{100 * (of['cost'] / plain['cost'] - 1):+.3g} % ({plain['cost']:.4g} → "
+        else:
+            effect = (
+                f"does not stop the violations: {of['worst_violation']:.3g} left, "
+                f"{plain['worst_violation']:.3g} without it"
+            )
+        lines.append(
+            f"The back-off of {sc.backoff:g} sigma_c = {sc.backoff * sigma_c:.3g} {effect}; "
+            f"it costs {100 * (of['cost'] / plain['cost'] - 1):+.3g} % ({plain['cost']:.4g} → "
             f"{of['cost']:.4g})."
         )
+        low, high = study.x_bounds
+        if not low <= 0.0 <= high:
+            lines.append(
+                "The tightened bounds exclude the equilibrium x = 0 that the MPC regulates "
+                "to, so the loop must fight them: lower the back-off or the noise."
+            )
     else:
         lines.append(
             "No back-off was applied (--backoff K tightens the point bounds by K sigma_c, "
