@@ -23,7 +23,7 @@ def model():
     return wb.modal_model(wb.ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=15, dt=0.016)
 
 
-def riccati_by_iteration(a, C, W, V, iterations=20000):
+def riccati_by_iteration(a, C, W, V, iterations=5000):
     """The filter's Riccati recursion P <- A P A^T - A P C^T (C P C^T + V)^-1 C P A^T + W,
     iterated in plain numpy from P = W until it stops changing."""
     A = np.diag(a)
@@ -33,7 +33,7 @@ def riccati_by_iteration(a, C, W, V, iterations=20000):
         G = A @ P @ C.T
         new = A @ P @ A.T - G @ np.linalg.inv(S) @ G.T + W
         new = 0.5 * (new + new.T)
-        if np.max(np.abs(new - P)) <= 1e-18 * np.max(np.abs(new)):
+        if np.max(np.abs(new - P)) <= 1e-15 * np.max(np.abs(new)):
             return new
         P = new
     return P

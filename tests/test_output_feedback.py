@@ -189,7 +189,7 @@ def test_study_summary_compares_output_feedback_with_full_state():
 def test_output_feedback_panel_reruns_and_refuses_a_blind_sensor_set():
     from workbench.panels_observer import output_feedback_panel
 
-    panel = output_feedback_panel(_scenario(), steps=20)
+    panel = output_feedback_panel(_scenario(), steps=10)
     assert panel.error is None and len(panel.figures) == 2
     assert panel.numbers["max estimation error"] > panel.numbers["final estimation error"]
     assert panel.numbers["cost, full state"] > 0

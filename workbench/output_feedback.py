@@ -60,6 +60,20 @@ def scenario_observer(scenario, model: ModalModel) -> Observer | None:
     )
 
 
+def study_with_table(scenario, table):
+    """A :class:`~workbench.policy.Study` of ``scenario`` that re-uses a DMOC transfer table.
+
+    The table depends only on the arm, the positions, N_d, h and alpha, not on the sensors,
+    the noise, the model's modes or the back-off; the comparison runs of output feedback
+    share it instead of solving the same transfers again.
+    """
+    from .policy import Study
+
+    study = Study(scenario)
+    study.__dict__["table"] = table  # fills the cached_property
+    return study
+
+
 def backed_off_bounds(
     x_bounds: tuple[float, float], observer: Observer | None, zeta_c: float, k: float
 ) -> tuple[float, float]:
@@ -368,5 +382,6 @@ __all__ = [
     "run_summary",
     "scenario_observer",
     "spillover_study",
+    "study_with_table",
     "summary_section",
 ]

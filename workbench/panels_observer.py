@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 
+from .output_feedback import study_with_table
 from .panels import Panel, _float, _int, _log
 from .plots import observer as observer_plots
-from .policy import Study, simulate
+from .policy import simulate, transfer_table
 from .scenario import Scenario, paper_scenario
 
 #: The sensors of the issue's main job.
@@ -55,14 +56,16 @@ def output_feedback_panel(
         "backoff": _float("back-off k", sc0.backoff, 0.0, 10.0, 0.5),
     }
     memo = {sc0: histories} if histories is not None else {}
+    table = transfer_table(sc0)  # no control here changes the arm or the positions
 
     def compute(sensor_1, sensor_2, sensor_3, **values):
         sensors = tuple(dict.fromkeys((sensor_1, sensor_2, sensor_3)))  # drop repeats
         sc = dataclasses.replace(sc0, sensors=sensors, **values)
-        study = Study(sc)
+        study = study_with_table(sc, table)
         obs = study.observer  # raises (shown in the readout) for a blind sensor set
+        full_sc = dataclasses.replace(sc, sensors=())
         runs = memo.pop(sc, None) or {
-            "full state": simulate(dataclasses.replace(sc, sensors=()), steps),
+            "full state": simulate(full_sc, steps, study=study_with_table(full_sc, table)),
             "output feedback": simulate(sc, steps, study=study),
         }
         full, of = runs["full state"], runs["output feedback"]

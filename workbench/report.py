@@ -67,8 +67,11 @@ def run_study(scenario: Scenario, steps: int = 250, progress: bool = False) -> S
                 failed[run] = str(err)
     references = {}
     if scenario.sensors:
+        from .output_feedback import study_with_table
+
         for name, sc in reference_scenarios(scenario).items():
-            references[name] = simulate(sc, steps, "switching")
+            ref = study_with_table(sc, study.table)  # the same DMOC transfers
+            references[name] = simulate(sc, steps, "switching", study=ref)
     return StudyResult(scenario, steps, switching, fixed, failed, references)
 
 
