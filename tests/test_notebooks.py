@@ -34,6 +34,7 @@ EXPECTED = [
     "03_mmpc.ipynb",
     "04_switching_policy.ipynb",
     "05_paper_study.ipynb",
+    "06_output_feedback.ipynb",
 ]
 NOTEBOOKS = [NOTEBOOK_DIR / name for name in EXPECTED]
 #: Per-cell timeout, in seconds. The slowest cell (the paper study, six closed loops of
@@ -50,7 +51,7 @@ def _code_cells(nb):
     return [c for c in nb.cells if c.cell_type == "code"]
 
 
-def test_the_five_notebooks_exist():
+def test_the_expected_notebooks_exist():
     present = sorted(p.name for p in NOTEBOOK_DIR.glob("*.ipynb"))
     assert present == EXPECTED
 

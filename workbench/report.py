@@ -1,4 +1,4 @@
-"""The paper's simulation study as a reproducible report (the workbench's main job).
+r"""The paper's simulation study as a reproducible report (the workbench's main job).
 
 :func:`run_study` runs the switching policy and the actuator fixed at each prespecified
 position on the same scenario, and, for the fair comparison, the switching policy from
@@ -13,6 +13,12 @@ Does moving pay? A fixed run at :math:`p` starts with the actuator already at
 policy starting at :math:`p` against the actuator staying at :math:`p`
 (``summary["fair"]``). Comparing the switching run from 0.1 with the actuator fixed at
 0.5 mixes two start positions.
+
+With sensors (output feedback, :mod:`workbench.output_feedback`) the study also runs
+the switching policy with full-state feedback, and, when the scenario backs off the
+point bounds, without the back-off, so that the summary's output-feedback section can
+compare cost, the worst violation of :math:`x(\zeta_c)` on the true plant and the
+estimation error.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from tqdm.auto import tqdm
 
 from .closed_loop import History, closed_loop
 from .dmoc import Arm, build_dmoc, energy, integrate
+from .errors import SolveError
 from .policy import Candidate, Decision, Study, SwitchingPolicy, simulate
 from .reference.arm import euler, min_energy_transfer
 from .scenario import Scenario
@@ -48,6 +55,10 @@ class StudyResult:
     switching: History
     fixed: dict[float, History]
     from_start: dict[float, History] = field(default_factory=dict)
+    #: Output feedback only: fixed positions whose loop had no feasible MPC plan, with why.
+    failed: dict[float, str] = field(default_factory=dict)
+    #: Output feedback only: the switching runs it is compared with, by name.
+    references: dict[str, History] = field(default_factory=dict)
 
 
 class BoundedPolicy(SwitchingPolicy):
@@ -135,7 +146,7 @@ def run_study(
     others = [p for p in scenario.positions if p != p0] if fair else []
     runs = ["switching", *scenario.positions, *(("from", p) for p in others)]
     bar = tqdm(runs, desc="paper study", disable=not progress)
-    switching, fixed, from_start = None, {}, {}
+    switching, fixed, from_start, failed = None, {}, {}, {}
     for run in bar:
         if run == "switching":
             bar.set_postfix_str(f"switching from {p0:g}")
@@ -144,13 +155,36 @@ def run_study(
             bar.set_postfix_str(f"switching from {run[1]:g}")
             s = _study_at(study, run[1])
             from_start[run[1]] = simulate_switching(s, steps)
-        else:
+        elif not scenario.sensors:
             bar.set_postfix_str(f"fixed at {run:g}")
             fixed[run] = simulate(scenario, steps, "fixed", position=run, study=study)
+        else:
+            bar.set_postfix_str(f"fixed at {run:g}")
+            # From an estimate, a mode the actuator cannot reach is never exactly zero, so
+            # the terminal equality (29f) may fail at every step (Remark 1 meets noise).
+            try:
+                fixed[run] = simulate(scenario, steps, "fixed", position=run, study=study)
+            except SolveError as err:
+                failed[run] = str(err)
     if fair:
         from_start[p0] = switching
         from_start = {p: from_start[p] for p in scenario.positions}
-    return StudyResult(scenario, steps, switching, fixed, from_start)
+    references = {}
+    if scenario.sensors:
+        from .output_feedback import study_with_table
+
+        for name, sc in reference_scenarios(scenario).items():
+            ref = study_with_table(sc, study.table)  # the same DMOC transfers
+            references[name] = simulate(sc, steps, "switching", study=ref)
+    return StudyResult(scenario, steps, switching, fixed, from_start, failed, references)
+
+
+def reference_scenarios(scenario: Scenario) -> dict[str, Scenario]:
+    """The switching runs an output-feedback study is compared with, by name."""
+    refs = {"full state": dataclasses.replace(scenario, sensors=())}
+    if scenario.backoff > 0:
+        refs["output feedback, no back-off"] = dataclasses.replace(scenario, backoff=0.0)
+    return refs
 
 
 def summarize(hist: History, scenario: Scenario) -> dict:
@@ -227,6 +261,8 @@ def comparison(result: StudyResult) -> dict:
     best_p = min(result.fixed, key=lambda p: result.fixed[p].cost)
     fair = []
     for p, h in result.from_start.items():
+        if p not in result.fixed:  # output feedback: the fixed loop had no plan there
+            continue
         s = summarize(h, dataclasses.replace(sc, start_position=p))
         fair.append(
             {
@@ -255,7 +291,13 @@ def comparison(result: StudyResult) -> dict:
         "predictions": predictions,
         "unstable_nodes": unstable_nodes(sc),
     }
+    if result.failed:
+        summary["failed"] = dict(result.failed)
     summary["verdict"] = explain(summary)
+    if sc.sensors:
+        from .output_feedback import summary_section
+
+        summary["output_feedback"] = summary_section(result)
     return summary
 
 

@@ -38,9 +38,11 @@ from .mmpc import (
     FORMULATIONS,
     QP_SOLVERS,
 )
+from .observer import DEFAULT_PROCESS_NOISE
 from .plant import MAX_NODES
 
 INITIAL_PROFILES = ("sine", "cosine", "gaussian")
+INITIAL_ESTIMATES = ("zero", "exact")
 PLANTS = ("finite_element", "modal")
 
 #: One line of plain text per field, for the command line's ``--help``. Each says whether
@@ -146,6 +148,30 @@ FIELD_HELP = {
         "nodes of the finite-element plant, or modes of the modal plant; the workbench's "
         "choice of 401 nodes: its error is far below the 15-mode model's (notebook 02)"
     ),
+    "sensors": (
+        "point sensor positions for output feedback, distinct, in [0, l]: s1,s2,...; the "
+        "paper's choice is none (empty): it feeds back the full modal state"
+    ),
+    "measurement_noise": (
+        "standard deviation sigma_v of each sensor reading, >= 0; the workbench's choice "
+        "(the paper has no sensors): used only with sensors"
+    ),
+    "process_noise": (
+        "standard deviation sigma_w of the modal process noise the Kalman filter assumes "
+        "per sample, >= 0 (the plant itself is not disturbed); the workbench's choice: "
+        "a tuning knob, small since the model is exact for its own modes"
+    ),
+    "noise_seed": (
+        "seed of the measurement noise, >= 0 (same seed, same run); the workbench's choice"
+    ),
+    "initial_estimate": (
+        "the filter's initial estimate: zero, or exact (the plant's true modal state); the "
+        "workbench's choice is zero: nothing is known before the first reading"
+    ),
+    "backoff": (
+        "k of the back-off k*sigma at zeta_c: the point bounds are tightened by k times the "
+        "filter's standard deviation there, >= 0; the workbench's choice is 0 (off)"
+    ),
 }
 
 #: Default weight of the transfer cost in (30); see :attr:`Scenario.transfer_weight`.
@@ -227,6 +253,27 @@ class Scenario:
         The high-fidelity plant: P1 finite elements, or a many-mode modal model.
     plant_resolution : int
         Nodes of the finite-element plant, or modes of the modal plant.
+    sensors : tuple of float
+        Point sensor positions :math:`\zeta_j` for output feedback
+        (:mod:`workbench.observer`). Empty, the default, is full-state feedback as in the
+        paper; otherwise the plant is read at the sensors and the MPC gets the Kalman
+        filter's estimate.
+    measurement_noise : float
+        Standard deviation :math:`\sigma_v` of each reading, in state units; applied to
+        the readings and assumed by the filter.
+    process_noise : float
+        Standard deviation :math:`\sigma_w` of the noise on each modal coordinate per
+        sample that the filter assumes (:data:`~workbench.observer.DEFAULT_PROCESS_NOISE`);
+        the plant is not disturbed.
+    noise_seed : int
+        Seed of the measurement noise: the same seed gives a bit-identical run.
+    initial_estimate : {"zero", "exact"}
+        The filter's prior :math:`\hat x(0|-1)`: zero (nothing known), or the plant's
+        true modal state (for checks).
+    backoff : float
+        k of the back-off: with sensors, the MPC's point bounds become
+        :math:`x^{min} + k\sigma_c \le x(\zeta_c) \le x^{max} - k\sigma_c`,
+        :math:`\sigma_c` the filter's standard deviation of :math:`\hat x(\zeta_c)`.
     """
 
     kappa: float = 0.15
@@ -263,11 +310,17 @@ class Scenario:
     mpc_solver: str = "DAQP"
     plant: str = "finite_element"
     plant_resolution: int = 401
+    sensors: tuple[float, ...] = ()
+    measurement_noise: float = 0.0
+    process_noise: float = DEFAULT_PROCESS_NOISE
+    noise_seed: int = 0
+    initial_estimate: str = "zero"
+    backoff: float = 0.0
 
     def __post_init__(self) -> None:
         # Every field is checked for type, finiteness and range before anything is built;
         # a bool or a string where a number is meant is refused, never converted.
-        for name in ("u_bounds", "x_bounds", "positions"):
+        for name in ("u_bounds", "x_bounds", "positions", "sensors"):
             value = getattr(self, name)
             if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
                 raise ArgumentTypeError(
@@ -311,6 +364,7 @@ class Scenario:
             raise ValueError(f"mpc_solver must be one of {QP_SOLVERS}, got {self.mpc_solver!r}")
         check.one_of("plant", self.plant, PLANTS)
         self._check_plant_resolution()
+        self._check_output_feedback()
 
     def _check_plant_resolution(self) -> None:
         n = check.integer_at_least("plant_resolution", self.plant_resolution, 2 * self.n_modes + 1)
@@ -324,6 +378,18 @@ class Scenario:
                 check_project_budget(n)
             except ValueError as err:
                 raise ValueError(f"plant_resolution: {err}") from None
+
+    def _check_output_feedback(self) -> None:
+        """The fields of output feedback (:mod:`workbench.observer`)."""
+        for v in self.sensors:
+            check.in_interval("sensors", v, 0.0, self.length)
+        if len(set(self.sensors)) != len(self.sensors):
+            raise ValueError(f"sensors must be distinct, got duplicates in {self.sensors}")
+        check.nonnegative("measurement_noise", self.measurement_noise)
+        check.nonnegative("process_noise", self.process_noise)
+        check.integer_at_least("noise_seed", self.noise_seed, 0)
+        check.one_of("initial_estimate", self.initial_estimate, INITIAL_ESTIMATES)
+        check.nonnegative("backoff", self.backoff)
 
     def _check_positions(self) -> None:
         p = self.positions
@@ -481,6 +547,7 @@ __all__ = [
     "BOUNDARIES",
     "DEFAULT_TRANSFER_WEIGHT",
     "FIELD_HELP",
+    "INITIAL_ESTIMATES",
     "INITIAL_PROFILES",
     "PLANTS",
     "Scenario",

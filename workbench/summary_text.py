@@ -163,6 +163,15 @@ def explain(summary: dict) -> str:
                 "norm), which an actuator held there leaves to grow."
             )
         paragraphs.append(text)
+
+    failed = summary.get("failed") or {}
+    if failed:
+        paragraphs.append(
+            "**Output feedback at a node.** The actuator fixed at "
+            + ", ".join(f"{float(p):g}" for p in failed)
+            + " found no feasible MPC plan: it sits on a node of an unstable mode, which the "
+            "estimate never puts at exactly zero, so (29f) cannot hold (Remark 1)."
+        )
     return "\n\n".join(paragraphs)
 
 
@@ -211,6 +220,10 @@ def markdown(summary: dict) -> str:
             f"{r['final_l2_norm']:.3g} | {r['non_optimal_steps']} | {moves or '—'} |"
         )
     lines += ["", summary["verdict"], ""]
+    if "output_feedback" in summary:
+        from .output_feedback import markdown_section
+
+        lines += markdown_section(summary["output_feedback"])
     sweep = summary.get("first_decision_by_weight") or []
     if sweep:
         w0 = sc["transfer_weight"]
