@@ -69,19 +69,12 @@ Observed convergence (see ``tests/test_dmoc.py``)
     over every practical refinement. The positions of the :math:`\alpha = \tfrac12`
     solution converge with order 2 as well.
 
-Why a variational integrator
-    For a linear arm the :math:`\alpha = \tfrac12` integrator is the implicit midpoint
-    rule in :math:`(q, p)`, which conserves every quadratic invariant: in the free
-    undamped flow the energy is conserved to round-off. For :math:`\alpha \in \{0, 1\}`
-    it is symplectic Euler, which exactly conserves the modified energy
-    :math:`E \mp \tfrac{h K}{2M} q p`; since :math:`|qp| \le E/\omega`, the relative
-    energy error stays below :math:`\omega h / (1 - \omega h/2)` for all time, and
-    below half that when the flow starts at a turning point (:math:`p_0 = 0`).
-    Explicit Euler multiplies the energy by :math:`1 + (\omega h)^2` every step. With
-    :math:`\omega h = 0.0314` over :math:`10^4` steps (50 periods) the tests observe a
-    largest relative energy error of 2e-14 (α = ½), 0.01596 (α = 0 and 1, the bound
-    :math:`(\omega h/2)/(1 - \omega h/2)` attained), and an Euler energy grown
-    1.9e4-fold. See :func:`integrate` and :func:`energy`.
+The arm and its variational integrator
+    :class:`Arm` lives in :mod:`workbench.arm`; stepping the discrete equations (10)
+    forward (:func:`integrate`, :func:`energy`) in :mod:`workbench.integrator`, whose
+    docstring explains why a variational integrator conserves energy. The units in
+    which the QP is solved are in :mod:`workbench.dmoc_scaling`, the built problem and
+    its solution in :mod:`workbench.dmoc_problem`. All are importable from here too.
 
 DPP
     ``start``, ``end``, ``v_start`` and ``v_end`` are :class:`cvxpy.Parameter` s that
@@ -94,114 +87,22 @@ from __future__ import annotations
 
 import math
 import numbers
-import time
-from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
 
 from . import _validate as check
-from .errors import ArgumentTypeError, InfeasibleError, SolveError
+from .arm import Arm
+from .dmoc_problem import SOLVER, DMOCProblem, TransferSolution
+from .dmoc_scaling import Scales, _scaled_pair, transfer_scales
+from .errors import ArgumentTypeError
+from .integrator import energy, integrate
 
-#: Solver used for every DMOC problem.
-SOLVER = cp.CLARABEL
 #: Most steps of one DMOC transfer. Building and solving N = 5000 steps takes about 2 s
 #: (CVXPY's compilation grows with N), while α = ½ is already accurate to 1e-6 in the
 #: cost at N = 1000 (for a rigid arm the relative error is 1/(N² − 1)); longer transfers
 #: are refused.
 MAX_STEPS = 5000
-
-
-@dataclass(frozen=True)
-class Arm:
-    r"""The linear actuator arm (2), :math:`M\ddot q + C\dot q + Kq = u`.
-
-    The paper writes the motor force of (2) as f; its DMOC example calls it u and
-    keeps f = u − C v for the whole non-conservative force. This module follows the
-    example.
-
-    Parameters
-    ----------
-    mass : float
-        Inertia :math:`M` > 0, in kg.
-    damping : float
-        Viscous damping :math:`C` ≥ 0, in N·s/m.
-    stiffness : float
-        Spring constant :math:`K` ≥ 0, in N/m.
-
-    Any consistent set of units works; positions are then in the length unit of the
-    PDE domain (the paper's bar has length 1) and forces in mass·length/time².
-    """
-
-    mass: float
-    damping: float = 0.0
-    stiffness: float = 0.0
-
-    def __post_init__(self) -> None:
-        # Store plain floats: a numpy scalar or an int is a number, a bool or str is not.
-        object.__setattr__(self, "mass", check.positive("mass", self.mass))
-        object.__setattr__(self, "damping", check.nonnegative("damping", self.damping))
-        object.__setattr__(self, "stiffness", check.nonnegative("stiffness", self.stiffness))
-
-    @classmethod
-    def scaled(cls, L: float = 10.0) -> Arm:
-        r"""The scaled arm of Fig. 2: :math:`M = 10L^2`, :math:`C = 10^{-3}L`, :math:`K = 2L`."""
-        L = check.positive("L", L)
-        return cls(mass=10.0 * L**2, damping=1e-3 * L, stiffness=2.0 * L)
-
-    @property
-    def natural_frequency(self) -> float:
-        r"""Undamped natural frequency :math:`\omega = \sqrt{K/M}`, in rad/s."""
-        return math.sqrt(self.stiffness / self.mass)
-
-
-@dataclass(frozen=True)
-class TransferSolution:
-    r"""The optimal DMOC transfer.
-
-    Attributes
-    ----------
-    t : ndarray, shape (steps + 1,)
-        Node times :math:`t_k = k h`.
-    q : ndarray, shape (steps + 1,)
-        Node positions :math:`q_k`.
-    v : ndarray, shape (steps,)
-        Discrete velocities :math:`v_k = (q_{k+1} - q_k)/h`, the mean velocity over
-        :math:`[t_k, t_{k+1}]`.
-    u : ndarray, shape (steps,)
-        Controls :math:`u_{k+\alpha}`, acting at :math:`t_k + \alpha h`.
-    cost : float
-        :math:`\sum_k h\, \tfrac12 u_{k+\alpha}^2`, in N²·s.
-    status : str
-        The CVXPY status (always ``"optimal"``; other outcomes raise).
-    solve_time : float
-        Wall time of the (re-)solve through CVXPY, in seconds.
-    alpha : float
-        The quadrature parameter :math:`\alpha` of the problem.
-    v_start, v_end : float
-        The boundary velocities :math:`\dot q(0)`, :math:`\dot q(T)` that were imposed.
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    u: np.ndarray
-    cost: float
-    status: str
-    solve_time: float
-    alpha: float = 0.5
-    v_start: float = 0.0
-    v_end: float = 0.0
-
-    @property
-    def dt(self) -> float:
-        """Time step h."""
-        return float(self.t[1] - self.t[0])
-
-    @property
-    def t_control(self) -> np.ndarray:
-        r"""Times :math:`t_k + \alpha h` at which the controls :math:`u_{k+\alpha}` act."""
-        return self.t[:-1] + self.alpha * self.dt
 
 
 def _pair(name: str, value) -> tuple[float, float] | None:
@@ -236,270 +137,6 @@ def _box(name: str, x: cp.Expression, limits: tuple[float, float] | None) -> lis
     return out
 
 
-@dataclass(frozen=True)
-class Scales:
-    r"""The units in which :func:`build_dmoc` solves the QP: the transfer is O(1) in them.
-
-    With the distance :math:`D`, the duration :math:`T = N_d h` and the force
-    :math:`F = D\,(M/T^2 + C/T + K)` (the force that accelerates, damps or holds the arm
-    over the distance :math:`D` in the time :math:`T`), the dimensionless quantities are
-
-    .. math::
-
-        \hat q = q / D, \quad \hat u = u / F, \quad \hat h = h / T = 1/N_d, \quad
-        \hat v = v\,T / D, \quad
-        \hat M = \frac{M D}{T^2 F}, \quad \hat C = \frac{C D}{T F}, \quad
-        \hat K = \frac{K D}{F},
-
-    so that :math:`\hat M + \hat C + \hat K = 1`. Dividing (10a)–(10c) by :math:`F`
-    gives the *same* equations with every symbol hatted, and the cost is
-    :math:`J = T F^2 \hat J`.
-
-    Attributes
-    ----------
-    distance, time, force : float
-        :math:`D` (length), :math:`T` (time) and :math:`F` (force).
-    """
-
-    distance: float
-    time: float
-    force: float
-
-    @property
-    def velocity(self) -> float:
-        """:math:`D/T`, the unit of the dimensionless velocity."""
-        return self.distance / self.time
-
-    @property
-    def cost(self) -> float:
-        r""":math:`T F^2`, the unit of the dimensionless cost :math:`\hat J`."""
-        return self.time * self.force**2
-
-
-def transfer_scales(arm: Arm, start, end, v_start, v_end, duration: float) -> Scales:
-    r"""The :class:`Scales` of a transfer: :math:`D` is the distance to cover,
-
-    .. math::
-
-        D = \max\big(|q(T) - q(0)|,\; |\dot q(0)|\,T,\; |\dot q(T)|\,T\big),
-
-    or :math:`\max(|q(0)|, |q(T)|, 1)` for a transfer that covers no distance at all.
-    """
-    D = max(abs(end - start), abs(v_start) * duration, abs(v_end) * duration)
-    if not D > 0 or not math.isfinite(D):
-        D = max(abs(start), abs(end), 1.0)
-    T = duration
-    F = D * (arm.mass / T**2 + arm.damping / T + arm.stiffness)
-    return Scales(distance=D, time=T, force=F)
-
-
-@dataclass(frozen=True, eq=False)
-class DMOCProblem:
-    r"""A built DMOC transfer problem; see :func:`build_dmoc`.
-
-    Attributes
-    ----------
-    problem : cvxpy.Problem
-        The quadratic program (10) in physical units, as the paper writes it. DPP in its
-        parameters. It is the problem to read and to check a trajectory against
-        (set ``q.value`` and ``u.value``, evaluate the constraints); :meth:`solve`
-        solves its nondimensional twin ``scaled_problem`` and writes the physical
-        solution back into ``q`` and ``u``.
-    q, u : cvxpy.Variable
-        Node positions :math:`q_0 \dots q_{N_d}` and controls :math:`u_{k+\alpha}`.
-    start, end, v_start, v_end : cvxpy.Parameter
-        Boundary positions and velocities, shared by both problems.
-    constraints : dict[str, list of cvxpy.Constraint]
-        The constraints grouped by the paper's equation numbers: ``"boundary"``,
-        ``"10a"``, ``"10b"``, ``"10c"``, ``"10d"`` (force bounds) and ``"velocity"``.
-    scaled_problem : cvxpy.Problem
-        The same equations in the units of ``scales`` (variables ``q_hat``, ``u_hat``),
-        which is what the solver sees; see :class:`Scales`.
-    scaled_constraints : dict
-        Its constraints, grouped as ``constraints``.
-    scales : Scales
-        :math:`D`, :math:`T`, :math:`F`.
-    arm : Arm
-    steps : int
-        :math:`N_d`.
-    dt : float
-        :math:`h`.
-    alpha : float
-    force_bounds, velocity_bounds : (float, float) or None
-        The bounds as (low, high) pairs.
-    solver_options : dict
-        Extra keyword arguments for ``problem.solve`` (Clarabel settings such as
-        ``tol_feas``); set them with ``dataclasses.replace(tr, solver_options={...})``.
-        They act on the scaled problem, where the tolerances are relative to O(1)
-        quantities.
-    """
-
-    problem: cp.Problem = field(repr=False)
-    q: cp.Variable = field(repr=False)
-    u: cp.Variable = field(repr=False)
-    start: cp.Parameter = field(repr=False)
-    end: cp.Parameter = field(repr=False)
-    v_start: cp.Parameter = field(repr=False)
-    v_end: cp.Parameter = field(repr=False)
-    constraints: dict = field(repr=False)
-    arm: Arm
-    steps: int
-    dt: float
-    alpha: float
-    force_bounds: tuple[float, float] | None = None
-    velocity_bounds: tuple[float, float] | None = None
-    solver_options: dict = field(default_factory=dict, repr=False)
-    scaled_problem: cp.Problem | None = field(default=None, repr=False)
-    scaled_constraints: dict = field(default_factory=dict, repr=False)
-    scales: Scales | None = None
-    q_hat: cp.Variable | None = field(default=None, repr=False)
-    u_hat: cp.Variable | None = field(default=None, repr=False)
-
-    @property
-    def duration(self) -> float:
-        """Transfer time :math:`T = N_d h`."""
-        return self.steps * self.dt
-
-    @property
-    def t(self) -> np.ndarray:
-        """Node times, shape (steps + 1,)."""
-        return self.dt * np.arange(self.steps + 1)
-
-    def solve(
-        self,
-        start: float | None = None,
-        end: float | None = None,
-        v_start: float | None = None,
-        v_end: float | None = None,
-    ) -> TransferSolution:
-        """Solve the transfer, optionally with new boundary values.
-
-        Keyword values set the parameters before solving; the compiled problem is
-        re-used (DPP), so a re-solve costs about a millisecond.
-
-        Raises
-        ------
-        ValueError
-            If a given value is not a finite real number.
-        InfeasibleError
-            If the force or velocity bounds leave no feasible transfer.
-        SolveError
-            For any other outcome than an optimal solution.
-        """
-        new = {}
-        for name, value in (
-            ("start", start),
-            ("end", end),
-            ("v_start", v_start),
-            ("v_end", v_end),
-        ):
-            if value is not None:
-                new[name] = check.finite(name, value)
-        for name, value in new.items():
-            getattr(self, name).value = value
-        t0 = time.perf_counter()
-        try:
-            self.scaled_problem.solve(solver=SOLVER, enforce_dpp=True, **self.solver_options)
-        except cp.error.SolverError as exc:
-            raise SolveError(
-                f"Clarabel failed on the DMOC transfer {self._describe()}: {exc}",
-                "solver_error",
-                "check that the arm parameters and the time step are finite and of sensible scale",
-            ) from exc
-        elapsed = time.perf_counter() - t0
-        status = self.scaled_problem.status
-        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            raise self._infeasible(status)
-        if status != cp.OPTIMAL:
-            raise SolveError(
-                f"the DMOC transfer {self._describe()} was not solved to optimality",
-                status,
-                "a bound may sit at the feasibility limit; widen it slightly or give the "
-                "transfer more time",
-            )
-        sc = self.scales
-        q = sc.distance * np.asarray(self.q_hat.value, dtype=float)
-        u = sc.force * np.asarray(self.u_hat.value, dtype=float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(u))):
-            raise SolveError(
-                f"the DMOC transfer {self._describe()} returned non-finite values",
-                "solver_error",
-                "check that the arm parameters and the time step are of sensible scale",
-            )
-        self.q.value, self.u.value = q, u
-        return TransferSolution(
-            t=self.t,
-            q=q,
-            v=np.diff(q) / self.dt,
-            u=u,
-            cost=float(self.dt * 0.5 * np.sum(u**2)),
-            status=status,
-            solve_time=elapsed,
-            alpha=self.alpha,
-            v_start=float(self.v_start.value),
-            v_end=float(self.v_end.value),
-        )
-
-    def _describe(self) -> str:
-        return (
-            f"{self.start.value:g} -> {self.end.value:g} (velocities {self.v_start.value:g}, "
-            f"{self.v_end.value:g}) in {self.steps} steps of {self.dt:g}"
-        )
-
-    def _unbounded_peak(self) -> float | None:
-        """Peak |u| of the same transfer without any bound, or None if that fails too."""
-        free = build_dmoc(
-            self.arm,
-            float(self.start.value),
-            float(self.end.value),
-            self.steps,
-            self.dt,
-            self.alpha,
-            float(self.v_start.value),
-            float(self.v_end.value),
-        )
-        try:
-            return float(np.max(np.abs(free.solve().u)))
-        except SolveError:
-            return None
-
-    def _infeasible(self, status: str) -> InfeasibleError | SolveError:
-        given = {
-            name: value
-            for name, value in (
-                ("force_bounds", self.force_bounds),
-                ("velocity_bounds", self.velocity_bounds),
-            )
-            if value is not None
-        }
-        if not given:
-            # Without bounds the discrete equations always have a solution (2N + 1
-            # unknowns, N + 3 independent equations): this is a numerical failure.
-            return SolveError(
-                f"the solver reported the unbounded DMOC transfer {self._describe()} "
-                "infeasible, which it is not",
-                status,
-                "the arm parameters or the time step are so extreme that even the scaled "
-                "problem is ill-conditioned; check their units",
-            )
-        culprit = " and ".join(f"{n}={v}" for n, v in given.items())
-        hint = ""
-        if self.force_bounds is not None:
-            peak = self._unbounded_peak()
-            if peak is not None:
-                low, high = self.force_bounds
-                hint = (
-                    f"without bounds the optimal transfer peaks at |u| = {peak:.4g}, while "
-                    f"force_bounds allow [{low:g}, {high:g}]; "
-                )
-        return InfeasibleError(
-            f"the DMOC transfer {self._describe()} is infeasible with {culprit}",
-            status,
-            f"{hint}widen {' or '.join(given)}, give the transfer more time (more steps "
-            "or a larger dt), or move a shorter distance",
-        )
-
-
 def _transfer_program(M, C, K, h, alpha, q, u, q_0, q_T, p_0, p_T, force_bounds, velocity_bounds):
     r"""The constraints (10) and the cost of a transfer, in whatever units they are given.
 
@@ -525,10 +162,6 @@ def _transfer_program(M, C, K, h, alpha, q, u, q_0, q_T, p_0, p_T, force_bounds,
     }
     objective = cp.Minimize(h * 0.5 * cp.sum_squares(u))
     return objective, constraints
-
-
-def _scaled_pair(pair, unit: float):
-    return None if pair is None else (pair[0] / unit, pair[1] / unit)
 
 
 def build_dmoc(
@@ -693,95 +326,15 @@ def build_dmoc(
     )
 
 
-def _controls(u, steps: int) -> np.ndarray:
-    if u is None:
-        return np.zeros(steps)
-    u = np.asarray(u, dtype=float)
-    if u.ndim == 0:
-        u = np.full(steps, float(u))
-    if u.shape != (steps,) or not np.all(np.isfinite(u)):
-        raise ValueError(f"u must be None, a number or {steps} finite values, got shape {u.shape}")
-    return u
-
-
-def integrate(
-    arm: Arm,
-    q0: float,
-    v0: float,
-    dt: float,
-    steps: int,
-    alpha: float = 0.5,
-    u=None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    r"""Step the discrete equations of motion (10) forward: the variational integrator.
-
-    From the node state :math:`(q_k, p_k)` each step solves the left-end momentum
-    equation, the (10a) form,
-
-    .. math::
-
-        \frac{M v_k - p_k}{h} + (1-\alpha) K q_{k+\alpha} = (1-\alpha)(u_{k+\alpha} - C v_k)
-
-    for :math:`v_k` (it is linear: :math:`v_k\,[M + \alpha(1-\alpha)h^2K + (1-\alpha)hC]
-    = p_k + (1-\alpha)h(u_{k+\alpha} - Kq_k)`), sets :math:`q_{k+1} = q_k + h v_k`, and
-    takes the new momentum from the right-end equation, the (10c) form,
-
-    .. math::
-
-        p_{k+1} = M v_k + \alpha h\,(u_{k+\alpha} - C v_k - K q_{k+\alpha}).
-
-    Eliminating :math:`p_k` between two consecutive steps gives exactly (10b), so this
-    integrator and :func:`build_dmoc` share one set of discrete equations.
-
-    Parameters
-    ----------
-    arm : Arm
-    q0, v0 : float
-        Initial position and velocity; :math:`p_0 = M v_0`.
-    dt : float
-        Time step h > 0.
-    steps : int
-        Number of steps ≥ 1.
-    alpha : float
-        Quadrature point in [0, 1].
-    u : None, float or array of shape (steps,)
-        Controls :math:`u_{k+\alpha}`; None for the free flow.
-
-    Returns
-    -------
-    t, q, v : ndarray, shape (steps + 1,)
-        Node times, positions and node velocities :math:`p_k / M` (the velocities of
-        the discrete Legendre transform, so :func:`energy` of ``(q, v)`` is the energy
-        of the discrete state). Discrete velocities are ``np.diff(q) / dt``.
-    """
-    if not isinstance(arm, Arm):
-        raise ArgumentTypeError(f"arm must be an Arm, got {type(arm).__name__}")
-    q0 = check.finite("q0", q0)
-    v0 = check.finite("v0", v0)
-    h = check.positive("dt", dt)
-    steps = check.integer_at_least("steps", steps, 1)
-    check.within_budget("steps", 4 * 8 * (steps + 1), f"{steps} steps of q, p, t and u")
-    alpha = check.in_interval("alpha", alpha, 0.0, 1.0)
-    u = _controls(u, steps)
-    M, C, K = float(arm.mass), float(arm.damping), float(arm.stiffness)
-    lhs = M + alpha * (1 - alpha) * h * h * K + (1 - alpha) * h * C
-    q = np.empty(steps + 1)
-    p = np.empty(steps + 1)
-    q[0], p[0] = q0, M * v0
-    for k in range(steps):
-        vk = (p[k] + (1 - alpha) * h * (u[k] - K * q[k])) / lhs
-        q[k + 1] = q[k] + h * vk
-        q_a = q[k] + alpha * h * vk
-        p[k + 1] = M * vk + alpha * h * (u[k] - C * vk - K * q_a)
-    return h * np.arange(steps + 1), q, p / M
-
-
-def energy(arm: Arm, q, v) -> np.ndarray:
-    r"""Mechanical energy :math:`E = \tfrac12 M v^2 + \tfrac12 K q^2` of a state, in J.
-
-    For a discrete state pass the node velocity :math:`p_k/M` returned by
-    :func:`integrate`.
-    """
-    q = np.asarray(q, dtype=float)
-    v = np.asarray(v, dtype=float)
-    return 0.5 * arm.mass * v**2 + 0.5 * arm.stiffness * q**2
+__all__ = [
+    "MAX_STEPS",
+    "SOLVER",
+    "Arm",
+    "DMOCProblem",
+    "Scales",
+    "TransferSolution",
+    "build_dmoc",
+    "energy",
+    "integrate",
+    "transfer_scales",
+]
