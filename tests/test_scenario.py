@@ -14,7 +14,7 @@ from workbench.scenario import Scenario, load_scenario, scenario_from_dict
 
 def test_paper_numbers():
     sc = wb.paper_scenario()
-    # §III as printed, with the readings of DESIGN.md (3, 4, 5, 9).
+    # §III as printed, with the readings of docs/readings.md (3, 4, 5, 9).
     assert (sc.Q, sc.R, sc.n_modes, sc.horizon) == (100.0, 0.01, 15, 50)
     assert sc.u_bounds == (-9.0, 9.0) and sc.x_bounds == (-1.0, 2.0)
     assert sc.positions == (0.1, 0.3, 0.5, 0.7, 0.9) and sc.start_position == 0.1

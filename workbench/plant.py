@@ -1,4 +1,4 @@
-r"""High-fidelity plants: the "truth" that the 15-mode controller acts on (DESIGN reading 10).
+r"""High-fidelity plants: the "truth" that the 15-mode controller acts on (reading 10).
 
 Two plants of the PDE (11), (13) with the moving point actuator
 :math:`b_q = \delta(\zeta - q)` share one interface, so that the closed loop can use
