@@ -392,8 +392,10 @@ def test_fast_path_solves_the_same_problem(model, x_sin, case):
     np.testing.assert_allclose(fast.u, slow.u, atol=1e-6 * np.abs(slow.u).max())
     np.testing.assert_allclose(fast.slack, slow.slack, atol=1e-6)
     qp = mpc.condensed_qp(x0, positions, u_prev)
-    z = np.concatenate([fast.u, fast.slack])
-    assert qp.cost(z) == pytest.approx(fast.cost, rel=1e-12)
+    c = sla.solve_triangular(qp.T, fast.u - qp.t, lower=True)  # u = U_x x0 + T c
+    z = np.concatenate([c, fast.slack])
+    np.testing.assert_allclose(qp.u_of(z), fast.u, atol=1e-12 * np.abs(fast.u).max())
+    assert qp.cost(z) == pytest.approx(fast.cost, rel=1e-10)
 
 
 @pytest.mark.usefixtures("direct_solvers")
@@ -416,19 +418,34 @@ def test_quadratic_slack_penalty_alone_is_not_exact(model, x_sin):
     assert sol.ok and sol.slack.max() > 1e-3
 
 
-def test_direct_path_checks_the_solvers_answer():
-    """The fast path accepts a solver's point only if it meets the condensed QP's
-    constraints; a point pushed past an input bound is refused."""
-    from workbench.condensed import violation as _violation
-    from workbench.mmpc import DIRECT_FEASIBILITY_TOLERANCE
+def test_direct_path_checks_the_solvers_answer(model, x_sin):
+    """The fast path accepts a point only with a KKT certificate: the optimum passes; a
+    feasible but suboptimal point, and a point pushed past an input bound, are refused."""
+    from workbench.mmpc_fast import certify
 
-    pde = ReactionDiffusion(kappa=0.15, eta=1.6631)
-    model = modal_model(pde, n_modes=15, dt=0.016)
-    mpc = build_mmpc(model, 50, 100.0, 0.01, (-9, 9), (-1, 2), 0.41, formulation="condensed")
-    x0 = model.project(lambda z: np.sin(np.pi * z))
-    sol = mpc.solve(x0, 0.1)
+    mpc = paper_mpc(model, formulation="condensed")
+    x0 = 0.5 * x_sin
+    sol = mpc.solve(x0, 0.1, fast=True)
+    data = mpc._path(*mpc._check_positions(0.1))["data"]
+    f, bl, bu, const = data.vectors(x0, 0.0, mpc._bounds())
+    lo, hi = np.concatenate([data.lb, bl]), np.concatenate([data.ub, bu])
     qp = mpc.condensed_qp(x0, 0.1)
-    z = np.concatenate([sol.u, sol.slack])
-    assert _violation(qp, z) < DIRECT_FEASIBILITY_TOLERANCE
-    z[0] = 9.5
-    assert _violation(qp, z) == pytest.approx(0.5)
+    c = sla.solve_triangular(qp.T, sol.u - qp.t, lower=True)
+    z = np.concatenate([c, sol.slack])
+    # multipliers from the reference KKT solve: least squares on the active rows
+    rows = np.vstack([np.eye(data.nz), data.A])
+    Az = rows @ z
+    active = (np.abs(Az - lo) < 1e-7 * (1 + np.abs(lo))) | (
+        np.abs(Az - hi) < 1e-7 * (1 + np.abs(hi))
+    )
+    lam = np.zeros(rows.shape[0])
+    lam[active] = np.linalg.lstsq(rows[active].T, -(data.H @ z + f), rcond=None)[0]
+    good = certify(data.H, f, data.A, lo, hi, z, lam, qp.cost(z))
+    assert good.ok, good
+    worse = z.copy()
+    worse[5] += 1e-3  # still feasible (a tiny change of one c), no longer optimal
+    assert not certify(data.H, f, data.A, lo, hi, worse, lam, qp.cost(worse)).ok
+    pushed = z.copy()
+    pushed[0] += 9.5 - sol.u[0]  # u_0 = 9.5 > u_max
+    assert qp.u_of(pushed)[0] == pytest.approx(9.5)
+    assert certify(data.H, f, data.A, lo, hi, pushed, lam, qp.cost(pushed)).primal > 1e-3

@@ -75,3 +75,34 @@ def bounds(name: str, value: Sequence[float] | None, allow_none: bool = True):
     if low > high:
         raise ValueError(f"{name}: the lower bound {low:g} is above the upper bound {high:g}")
     return low, high
+
+
+def real_number(name: str, value) -> float:
+    """Return ``value`` as a float (±inf and NaN pass; later checks judge them).
+
+    Raises :class:`TypeError` naming ``name`` for a bool, a string, an array or anything
+    else that is not one real number: ``Q=True`` is a mistake, not the weight 1.
+    """
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+        if not (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
+            raise TypeError(f"{name} must be a real number, got {value!r}")
+    if isinstance(value, complex | np.complexfloating):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
+def open_bounds(name: str, pair):
+    """Return ``pair`` (or None) if each side is finite or open in its own direction.
+
+    ``(-inf, 9)`` and ``(-9, inf)`` have one open side, ``(-inf, inf)`` none closed;
+    ``(inf, inf)`` or ``(-inf, -inf)`` admit no value and are refused.
+    """
+    if pair is None:
+        return None
+    low, high = pair
+    if low == math.inf or high == -math.inf:
+        raise ValueError(
+            f"{name} must have a finite lower bound or -inf, and a finite upper bound or "
+            f"+inf, got {pair!r}"
+        )
+    return pair

@@ -34,6 +34,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from . import _validate as check
+from ._threads import blas_threads
 from .errors import SolveError
 
 #: A schedule maps (step i, modal state x, previous input) to the actuator positions
@@ -73,6 +74,10 @@ class History:
         The MPC status at each step.
     decisions : tuple
         Decisions of the actuator activation policy, empty for a fixed actuator.
+    fallbacks : int
+        MPC solves of the run (the policy's candidates included) whose first answer was
+        not certified optimal and that the certified solve decided instead
+        (:attr:`~workbench.mmpc.MMPCProblem.fallbacks`).
     """
 
     t: np.ndarray
@@ -87,6 +92,7 @@ class History:
     cost: float
     status: tuple[str, ...]
     decisions: tuple = field(default=())
+    fallbacks: int = 0
 
     @property
     def max_abs_input(self) -> float:
@@ -134,16 +140,46 @@ def closed_loop(
     Q, R = mpc.Q, mpc.R
     n = model.n_modes
 
-    modes = np.empty((n, T + 1))
-    value = np.empty(T + 1)
-    norm = np.empty(T + 1)
-    u = np.empty(T)
-    position = np.empty(T)
-    slack = np.zeros(T)
-    status: list[str] = []
     z = np.linspace(0.0, model.pde.length, n_grid)
-    profile = np.empty((T + 1, n_grid))
+    record = {
+        "modes": np.empty((n, T + 1)),
+        "value": np.empty(T + 1),
+        "norm": np.empty(T + 1),
+        "profile": np.empty((T + 1, n_grid)),
+        "u": np.empty(T),
+        "position": np.empty(T),
+        "slack": np.zeros(T),
+        "status": [],
+    }
 
+    with blas_threads():
+        fallbacks = getattr(mpc, "fallbacks", 0)
+        s = _run(mpc, plant, x0_profile, T, schedule, progress, fast, z, zeta_c, record)
+        fallbacks = getattr(mpc, "fallbacks", 0) - fallbacks
+    (modes, value, norm, u, position, slack, status, profile) = s
+    cost = float(np.sum(Q * norm[:T] ** 2 + R * u**2))
+    return History(
+        t=np.arange(T + 1) * model.dt,
+        u=u,
+        position=position,
+        modes=modes,
+        constraint_value=value,
+        slack=slack,
+        l2_norm=norm,
+        z=z,
+        profile=profile,
+        cost=cost,
+        status=tuple(status),
+        decisions=decisions() if decisions is not None else (),
+        fallbacks=int(fallbacks),
+    )
+
+
+def _run(mpc, plant, x0_profile, T, schedule, progress, fast, z, zeta_c, out):
+    """The loop of :func:`closed_loop`; fills and returns the arrays prepared there."""
+    modes, value, norm, profile = out["modes"], out["value"], out["norm"], out["profile"]
+    u, position, slack, status = out["u"], out["position"], out["slack"], out["status"]
+    n = mpc.model.n_modes
     s = plant.initial_state(x0_profile)
     u_prev, plan, plan_age = 0.0, None, 0
     for i in tqdm(range(T), desc="closed loop", disable=not progress, leave=False):
@@ -174,21 +210,7 @@ def closed_loop(
         plant.l2_norm(s),
     )
     profile[T] = plant.profile(s, z)
-    cost = float(np.sum(Q * norm[:T] ** 2 + R * u**2))
-    return History(
-        t=np.arange(T + 1) * model.dt,
-        u=u,
-        position=position,
-        modes=modes,
-        constraint_value=value,
-        slack=slack,
-        l2_norm=norm,
-        z=z,
-        profile=profile,
-        cost=cost,
-        status=tuple(status),
-        decisions=decisions() if decisions is not None else (),
-    )
+    return modes, value, norm, u, position, slack, status, profile
 
 
 def simulate_fixed(

@@ -1,16 +1,48 @@
-r"""The condensed formulation of the modal MPC: the predicted states eliminated.
+r"""The condensed formulation of the modal MPC, on pre-stabilized predictions.
 
-With the exact ZOH modal model, the predicted states are linear in the initial state and
-the inputs,
+Eliminating the states with the open-loop model, :math:`x_k = \tilde A^k x_0 + \dots`,
+puts the growth :math:`e^{\lambda_0 k h}` of the unstable modes into the QP data: at
+:math:`N = 600` on the paper's problem its condition number is about :math:`10^{17}` and
+a dense solver returns a wrong plan. This module removes the growth at its root. Along
+the actuator path the unconstrained problem's Riccati recursion (scalar input, diagonal
+:math:`\tilde A`, :math:`B_i = \tilde B(q_i)`)
 
 .. math::
 
-    x_k = \Phi_k x_0 + \Gamma_k u, \qquad \Phi_k = \tilde A^k, \qquad
-    \Gamma_k[:, i] = \tilde A^{k-1-i} \tilde B(q_i) \ (i < k), \ 0 \text{ otherwise},
+    P_N = Q\,\mathrm{diag}(w_f), \qquad
+    r_i = R + B_i^T P_{i+1} B_i, \qquad
+    K_i = -\frac{B_i^T P_{i+1} \tilde A}{r_i}, \qquad
+    P_i = Q W + \tilde A P_{i+1} \tilde A - r_i K_i^T K_i
 
-so the MMPC becomes a dense QP in :math:`z = (u, \epsilon)` alone. This module holds the
-numpy pieces of that reduction; :class:`~workbench.mmpc.MMPCProblem` uses them both for
-its condensed CVXPY problem and for the direct solver path (``solve(fast=True)``).
+gives the feedback :math:`K_i`, and the plan is written as
+:math:`u_i = K_i x_i + c_i` in the new unknowns :math:`c_i`. The predictions then follow
+the *stabilized* loop,
+
+.. math::
+
+    x_{i+1} = (\tilde A + B_i K_i)\, x_i + B_i c_i, \qquad
+    x_k = \Phi_k x_0 + \Gamma_k c,
+
+whose transition matrices are bounded (:math:`Q \|x_k\|^2 \le x_j^T P_j x_j` for the
+free response from step j), and completing the square telescopes the cost to
+
+.. math::
+
+    \sum_{i=0}^{N-1} \big(Q\,x_i^T W x_i + R u_i^2\big) + x_N^T P_N x_N
+    = x_0^T P_0 x_0 + \sum_{i=0}^{N-1} r_i c_i^2 ,
+
+a *diagonal* Hessian :math:`\mathrm{diag}(r_i) \ge R`. The constraints (29c)–(29f) become
+rows in :math:`c`: :math:`u = U_x x_0 + T c` with :math:`T` unit lower triangular, the
+point values :math:`S x_k = F_k x_0 + H_k c`, and :math:`x_{s,N} = E_x x_0 + E c`.
+:math:`W` weighs the cost modes (``cost_modes``), :math:`w_f` are the exact tail weights
+of :func:`~workbench.mmpc_sparse.terminal_weights`.
+
+With ``Q = 0`` there is no state cost to build the feedback from; then :math:`K_i` comes
+from the design weights :math:`(R\,I, R)` instead and the cost :math:`R\|u\|^2` is kept
+explicitly (:math:`r_i = 0`, and :math:`R\,T^T T` enters the Hessian).
+
+Everything here is numpy; :mod:`workbench.mmpc_condensed` writes the CVXPY problem and
+:mod:`workbench.mmpc_fast` the direct DAQP path on top of it.
 """
 
 from __future__ import annotations
@@ -19,7 +51,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .galerkin import ModalModel
+#: Largest size in bytes of the stored state map :math:`[\Phi_k\ \Gamma_k]` of one path;
+#: above it the predicted states are recomputed step by step from the plan.
+STATE_MAP_BYTES = 16 * 2**20
+#: Memory budget of the condensed formulation: the dense data of one actuator path
+#: (about ``8 (6 N^2 + 4 N n)`` bytes, see :func:`condensed_bytes`) must fit in it.
+MEMORY_BUDGET_BYTES = 2**30
+
+
+def condensed_bytes(horizon: int, n_modes: int) -> int:
+    """Estimated bytes of the dense data of one actuator path (the budget's measure).
+
+    The rows :math:`T`, :math:`H`, the Hessian and DAQP's constraint matrix, each of
+    order :math:`N \\times 2N`, dominate: about six :math:`N \\times N` float arrays.
+    """
+    N, n = int(horizon), int(n_modes)
+    return 8 * (6 * N * N + 4 * N * n)
 
 
 @dataclass(frozen=True)
@@ -27,7 +74,9 @@ class CondensedQP:
     r"""A dense QP :math:`\min \tfrac12 z^T P z + q^T z + c` s.t. :math:`Gz \le h`,
     :math:`Az = b`, :math:`lb \le z \le ub` (``qpsolvers`` conventions; None = absent).
 
-    Built by :meth:`MMPCProblem.condensed_qp`; :math:`z = (u, \epsilon)`.
+    Built by :meth:`MMPCProblem.condensed_qp`; :math:`z = (c, \epsilon)`, where
+    :math:`c_i = u_i - K_i x_i` are the pre-stabilized unknowns and the plan is
+    :math:`u = U_x x_0 + T c` (``u_of``).
     """
 
     P: np.ndarray
@@ -39,10 +88,17 @@ class CondensedQP:
     lb: np.ndarray
     ub: np.ndarray
     constant: float
+    T: np.ndarray
+    t: np.ndarray
 
     def cost(self, z: np.ndarray) -> float:
         """The objective at ``z``, constant included: the MMPC cost (26)."""
         return float(0.5 * z @ self.P @ z + self.q @ z + self.constant)
+
+    def u_of(self, z: np.ndarray) -> np.ndarray:
+        """The inputs :math:`u = U_x x_0 + T c` of the point ``z = (c, ε)``."""
+        N = self.T.shape[0]
+        return self.t + self.T @ z[:N]
 
 
 def difference_matrix(N: int) -> np.ndarray:
@@ -64,49 +120,122 @@ def violation(qp: CondensedQP, z: np.ndarray) -> float:
     return max(worst, float(np.max(lo)), float(np.max(hi)), 0.0)
 
 
-def prediction_data(
-    model: ModalModel,
-    horizon: int,
+@dataclass(frozen=True)
+class Prediction:
+    r"""The position-dependent data of one actuator path (see the module docstring).
+
+    Shapes for ``n`` modes, horizon ``N`` and ``n_s`` unstable modes:
+
+    ``K`` (N, n) feedback rows; ``r`` (N,) diagonal of the cost in c (zeros when Q = 0);
+    ``P0`` (n, n) the cost-to-go at step 0; ``Ux`` (N, n) and ``T`` (N, N) with
+    :math:`u = U_x x_0 + T c`; ``Fx`` (N, n) and ``H`` (N, N) with point values
+    :math:`S x_k = F_x x_0 + H c` at k = 1..N (None without a constraint point);
+    ``Ex`` (n_s, n) and ``E`` (n_s, N) with :math:`x_{s,N} = E_x x_0 + E c`;
+    ``states`` ((N+1) n, n + N) the map :math:`x = [\Phi\ \Gamma](x_0, c)`, or None when
+    it would exceed :data:`STATE_MAP_BYTES`; ``Bd`` (n, N) the input vectors.
+    """
+
+    K: np.ndarray
+    r: np.ndarray
+    P0: np.ndarray
+    Ux: np.ndarray
+    T: np.ndarray
+    Fx: np.ndarray | None
+    H: np.ndarray | None
+    Ex: np.ndarray
+    E: np.ndarray
+    states: np.ndarray | None
+    Bd: np.ndarray
+    a: np.ndarray
+
+    def predict(self, x0: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Predicted states, shape (n, N + 1), along the stabilized loop."""
+        n, N = self.K.shape[1], self.K.shape[0]
+        if self.states is not None:
+            return (self.states @ np.concatenate([x0, c])).reshape(N + 1, n).T
+        x = np.empty((n, N + 1))
+        x[:, 0] = x0
+        for i in range(N):  # x_{i+1} = (Ã + B_i K_i) x_i + B_i c_i
+            xi = x[:, i]
+            x[:, i + 1] = self.a * xi + self.Bd[:, i] * (self.K[i] @ xi + c[i])
+        return x
+
+
+def riccati(a, Bd, Qw, R, PN):
+    r"""The time-varying Riccati recursion of the module docstring, backwards from ``PN``.
+
+    ``a`` (n,) diagonal of :math:`\tilde A`, ``Bd`` (n, N), ``Qw`` (n,) the diagonal of
+    the stage weight :math:`Q W`, ``R`` > 0, ``PN`` (n,) the diagonal of :math:`P_N`.
+    Returns ``K`` (N, n), ``r`` (N,) and ``P0`` (n, n).
+    """
+    n, N = Bd.shape
+    P = np.diag(np.asarray(PN, dtype=float))
+    aa = np.outer(a, a)
+    K = np.empty((N, n))
+    r = np.empty(N)
+    for i in range(N - 1, -1, -1):
+        B = Bd[:, i]
+        PB = P @ B
+        r[i] = R + B @ PB
+        g = a * PB  # Ã^T P B
+        K[i] = -g / r[i]
+        P = aa * P - np.outer(g, g) / r[i]
+        P[np.diag_indices(n)] += Qw
+        P = 0.5 * (P + P.T)
+    return K, r, P
+
+
+def prediction(
+    a: np.ndarray,
     Bd: np.ndarray,
-    cost_rows,
+    n_unstable: int,
+    Q: float,
+    R: float,
+    cost_weights: np.ndarray,
     terminal: np.ndarray,
     S: np.ndarray | None,
-) -> dict[str, np.ndarray]:
-    r"""The position-dependent part of the condensed data: :math:`\Gamma`, its weighted
-    form :math:`M = W\Gamma` and its QR factors, the point rows :math:`S\Gamma_k` and the
-    terminal rows of the slow modes.
+) -> Prediction:
+    r"""Build the :class:`Prediction` of one actuator path.
 
-    ``Bd`` holds the per-step input vectors (n, N); ``cost_rows`` selects the modes in the
-    stage cost, ``terminal`` the terminal weights; ``S`` is the point functional or None.
+    ``cost_weights`` (n,) is 1 on the modes of the stage cost and 0 elsewhere,
+    ``terminal`` (n,) the tail weights per unit of Q; ``S`` the point functional or None.
     """
-    N = horizon
-    a = model.A
-    powers = a[None, :] ** np.arange(N + 1)[:, None]  # (N+1, n): Φ_k = Ã^k
-    lag = np.arange(N + 1)[:, None] - 1 - np.arange(N)[None, :]  # k - 1 - i
-    # Γ[k, :, i] = Ã^(k-1-i) B̃(q_i) for i < k, else 0; shape (N+1, n, N)
-    Gamma = np.where(lag[:, None, :] >= 0, powers[np.clip(lag, 0, N)].transpose(0, 2, 1), 0.0)
-    Gamma = Gamma * Bd[None, :, :]
-    weights = np.zeros((N + 1, model.n_modes))
-    weights[:N, cost_rows] = 1.0
-    weights[N] = np.sqrt(terminal)
-    rows = weights.ravel() > 0
-    M = (weights[:, :, None] * Gamma).reshape(-1, N)[rows]  # W Γ
-    QG, RG = np.linalg.qr(M, mode="reduced")
-    k = min(M.shape)
-    data = {
-        "M": M,
-        "MtM": M.T @ M,
-        "Gamma": Gamma,
-        "powers": powers,
-        "QG": QG[:, :k],
-        "G": np.vstack([RG[:k], np.zeros((1, N))]),
-        "W_Phi": weights * powers,  # (N+1, n): W_k Ã^k, applied to x0 elementwise
-        "rows": rows,
-    }
-    if S is not None:
-        data["H"] = np.einsum("n,knj->kj", S, Gamma[1:])  # S Γ_k, k = 1..N
-        data["Phi_S"] = powers[1:] * S  # S Ã^k, k = 1..N
-    if model.n_unstable:
-        data["E"] = Gamma[N, model.slow]
-        data["Phi_N_slow"] = powers[N, model.slow]
-    return data
+    n, N = Bd.shape
+    if Q > 0:
+        K, r, P0 = riccati(a, Bd, Q * cost_weights, R, Q * terminal)
+    else:  # no state cost: stabilize with design weights, keep R‖u‖² explicit
+        K, _, _ = riccati(a, Bd, np.full(n, R), R, np.zeros(n))
+        r, P0 = np.zeros(N), np.zeros((n, n))
+    # X_k = [Φ_k Γ_k] (n, n + N): X_0 = [I 0], X_{k+1} = Ã X_k + B_k (K_k X_k + e_{n+k})
+    keep = 8 * (N + 1) * n * (n + N) <= STATE_MAP_BYTES
+    states = np.empty((N + 1, n, n + N)) if keep else None
+    X = np.zeros((n, n + N))
+    X[:, :n] = np.eye(n)
+    U = np.empty((N, n + N))
+    point = np.empty((N, n + N)) if S is not None else None
+    for k in range(N):
+        if keep:
+            states[k] = X
+        U[k] = K[k] @ X
+        U[k, n + k] += 1.0  # u_k = K_k x_k + c_k
+        X = a[:, None] * X + np.outer(Bd[:, k], U[k])
+        if S is not None:
+            point[k] = S @ X  # S x_{k+1}
+    if keep:
+        states[N] = X
+        states = states.reshape((N + 1) * n, n + N)
+    slow = slice(0, n_unstable)
+    return Prediction(
+        K=K,
+        r=r,
+        P0=P0,
+        Ux=U[:, :n],
+        T=U[:, n:],
+        Fx=None if S is None else point[:, :n],
+        H=None if S is None else point[:, n:],
+        Ex=X[slow, :n],
+        E=X[slow, n:],
+        states=states,
+        Bd=Bd,
+        a=np.asarray(a, dtype=float),
+    )

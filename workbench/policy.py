@@ -40,6 +40,7 @@ from functools import cached_property
 import numpy as np
 
 from . import _validate as check
+from ._threads import blas_threads
 from .closed_loop import History, closed_loop, simulate_fixed
 from .dmoc import Arm, build_dmoc
 from .galerkin import ModalModel, modal_model
@@ -277,20 +278,26 @@ def simulate(
     study : Study, optional
         Pre-built objects for this scenario, re-used across calls (the sliders do this).
     """
+    if not isinstance(scenario, Scenario):
+        raise TypeError(
+            f"scenario must be a Scenario (e.g. workbench.paper_scenario()), got {scenario!r}"
+        )
     steps = check.integer_at_least("steps", steps, 1)
     if policy not in POLICIES:
         raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
     study = study if study is not None else Study(scenario)
     if study.scenario != scenario:
         raise ValueError("study was built for a different scenario")
-    plant = plant if plant is not None else study.plant
+    with blas_threads():  # building the plant and the table: small dense work too
+        plant = plant if plant is not None else study.plant
+        table = study.table if policy == "switching" else None
     x0 = scenario.initial_condition
     if policy == "fixed":
         p = scenario.start_position if position is None else position
         return simulate_fixed(study.mpc, plant, x0, p, steps, progress=progress, fast=study.fast)
     if position is not None:
         raise ValueError("position is only used with policy='fixed'")
-    schedule = SwitchingPolicy(scenario, study.mpc, study.table, fast=study.fast)
+    schedule = SwitchingPolicy(scenario, study.mpc, table, fast=study.fast)
     return closed_loop(
         study.mpc,
         plant,

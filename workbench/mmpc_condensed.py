@@ -1,0 +1,269 @@
+r"""The condensed MMPC: states eliminated along pre-stabilized predictions.
+
+With the Riccati feedback of :mod:`workbench.condensed` the plan is
+:math:`u_i = K_i x_i + c_i` and, in the unknowns :math:`z = (c, \epsilon)`, the problem
+(26), (28), (29a)–(29f) reads
+
+.. math::
+
+    \begin{aligned}
+    \min_{c,\,\epsilon}\quad
+      & x_0^T P_0 x_0 + \sum_{i=0}^{N-1} r_i c_i^2
+        + R_0 \|u\|^2 + P \|D u - d\|^2
+        + \sum_{i=1}^{N} \big(\rho\,\epsilon_i + \sigma\epsilon_i^2\big)
+        && \text{(25), (26), (28)} \\
+    \text{s.t.}\quad
+      & u = U_x x_0 + T c && \\
+      & u_{min} \le u_i \le u_{max} && \text{(29c)} \\
+      & |(D u - d)_i| \le \Delta u_{max} && \text{(26)} \\
+      & F_x x_0 + H c \le x^{max} + \epsilon, \quad
+        -(F_x x_0 + H c) \le -x^{min} + \epsilon, \quad \epsilon \ge 0
+        && \text{(29d)–(29e)} \\
+      & E_x x_0 + E c = 0 && \text{(29f)}
+    \end{aligned}
+
+with :math:`d = (u_{prev}, 0, \dots, 0)` and :math:`R_0 = R` only when ``Q = 0`` (else
+the input weight is inside :math:`r_i`). The dynamics (29a)–(29b) are satisfied by
+construction. :class:`CondensedData` holds the matrices of one actuator path (they do not
+depend on :math:`x_0`); :meth:`CondensedData.vectors` the right-hand sides of one solve.
+:func:`condensed_problem` writes the same problem in CVXPY.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+
+import cvxpy as cp
+import numpy as np
+
+from .condensed import CondensedQP, Prediction, difference_matrix
+from .mmpc_sparse import input_constraints, point_constraints
+
+
+class CondensedData:
+    r"""The dense QP of one actuator path in DAQP's two-sided form.
+
+    .. math::
+
+        \min_z \tfrac12 z^T H z + f^T z + \text{const} \quad\text{s.t.}\quad
+        l_b \le z \le u_b, \quad b_l \le A z \le b_u,
+
+    with the rows of ``A`` in the order: input bounds (29c), point rows (29d)–(29e) (two
+    one-sided rows per step when soft, one two-sided row when hard), Δu rows (26), and
+    the terminal equalities (29f) (``equality`` marks them).
+    """
+
+    def __init__(self, pred: Prediction, weights: dict, structure: dict) -> None:
+        self.pred = pred
+        N = pred.T.shape[0]
+        self.N = N
+        self.weights = dict(weights)
+        self.structure = dict(structure)
+        self.soft = structure["soft"]
+        nz = 2 * N if self.soft else N
+        self.nz = nz
+        R0 = weights["R"] if weights["Q"] == 0 else 0.0
+        P_du = weights["du_weight"]
+        self.R0, self.P_du = R0, P_du
+        self.D = difference_matrix(N)
+        self.DT = self.D @ pred.T
+        Hc = np.diag(pred.r)
+        if R0 > 0:
+            Hc = Hc + R0 * pred.T.T @ pred.T
+        if P_du > 0:
+            Hc = Hc + P_du * self.DT.T @ self.DT
+        H = np.zeros((nz, nz))
+        H[:N, :N] = 2.0 * Hc
+        if self.soft:
+            H[N:, N:] = 2.0 * weights["slack_quadratic_weight"] * np.eye(N)
+        self.H = H
+        self.lb = np.full(nz, -np.inf)
+        self.ub = np.full(nz, np.inf)
+        self.lb[N:] = 0.0  # ε >= 0
+        zeros = np.zeros((N, nz - N))
+        rows = []
+        if structure["u_bounds"]:
+            rows.append(np.hstack([pred.T, zeros]))  # (29c) on u = U_x x0 + T c
+        if structure["x_max"] or structure["x_min"]:
+            if self.soft:
+                if structure["x_max"]:
+                    rows.append(np.hstack([pred.H, -np.eye(N)]))  # (29d): H c - ε <= ..
+                if structure["x_min"]:
+                    rows.append(np.hstack([pred.H, np.eye(N)]))  # (29e): H c + ε >= ..
+            else:
+                rows.append(pred.H)  # (29d)-(29e), one two-sided row per step
+        if structure["du_max"]:
+            rows.append(np.hstack([self.DT, np.zeros((N + 1, nz - N))]))  # (26)
+        n_general = sum(len(r) for r in rows)
+        n_s = pred.E.shape[0]
+        if n_s:
+            rows.append(np.hstack([pred.E, np.zeros((n_s, nz - N))]))  # (29f)
+        self.A = np.vstack(rows) if rows else np.zeros((0, nz))
+        self.equality = np.zeros(len(self.A), dtype=bool)
+        self.equality[n_general:] = True
+
+    def vectors(self, x0: np.ndarray, u_prev: float, bounds: dict):
+        r"""``(f, b_l, b_u, const)`` of the solve from ``x0`` with previous input ``u_prev``.
+
+        ``bounds`` holds the current ``u_bounds``, ``x_bounds`` and ``du_max``.
+        """
+        pred, N, nz = self.pred, self.N, self.nz
+        t = pred.Ux @ x0  # free response of the inputs
+        f = np.zeros(nz)
+        const = float(x0 @ pred.P0 @ x0)
+        if self.soft:
+            f[N:] = self.weights["slack_weight"]
+        if self.R0 > 0:
+            f[:N] += 2.0 * self.R0 * (pred.T.T @ t)
+            const += self.R0 * float(t @ t)
+        d = np.zeros(N + 1)
+        d[0] = u_prev
+        Dt_d = self.D @ t - d  # Δu of the free response
+        if self.P_du > 0:
+            f[:N] += 2.0 * self.P_du * (self.DT.T @ Dt_d)
+            const += self.P_du * float(Dt_d @ Dt_d)
+        lo, hi = [], []
+        s = self.structure
+        if s["u_bounds"]:
+            u_min, u_max = bounds["u_bounds"]
+            lo.append(u_min - t)
+            hi.append(u_max - t)
+        if s["x_max"] or s["x_min"]:
+            h = pred.Fx @ x0
+            x_min, x_max = bounds["x_bounds"]
+            inf = np.full(N, np.inf)
+            if self.soft:
+                if s["x_max"]:
+                    lo.append(-inf)
+                    hi.append(x_max - h)
+                if s["x_min"]:
+                    lo.append(x_min - h)
+                    hi.append(inf)
+            else:
+                lo.append(x_min - h)
+                hi.append(x_max - h)
+        if s["du_max"]:
+            du_max = bounds["du_max"]
+            lo.append(-du_max - Dt_d)
+            hi.append(du_max - Dt_d)
+        if pred.E.shape[0]:
+            e = -(pred.Ex @ x0)
+            lo.append(e)
+            hi.append(e)
+        bl = np.concatenate(lo) if lo else np.zeros(0)
+        bu = np.concatenate(hi) if hi else np.zeros(0)
+        return f, bl, bu, const
+
+    def qp(self, x0: np.ndarray, u_prev: float, bounds: dict) -> CondensedQP:
+        """The same QP in ``qpsolvers`` form (one-sided rows ``G z <= h``, ``A z = b``)."""
+        f, bl, bu, const = self.vectors(x0, u_prev, bounds)
+        A, eq = self.A, self.equality
+        G_rows, h_rows = [], []
+        upper, lower = ~eq & np.isfinite(bu), ~eq & np.isfinite(bl)
+        if upper.any():
+            G_rows.append(A[upper])
+            h_rows.append(bu[upper])
+        if lower.any():
+            G_rows.append(-A[lower])
+            h_rows.append(-bl[lower])
+        return CondensedQP(
+            P=self.H,
+            q=f,
+            G=np.vstack(G_rows) if G_rows else None,
+            h=np.concatenate(h_rows) if h_rows else None,
+            A=A[eq] if eq.any() else None,
+            b=bu[eq] if eq.any() else None,
+            lb=self.lb.copy(),
+            ub=self.ub.copy(),
+            constant=const,
+            T=self.pred.T,
+            t=self.pred.Ux @ x0,
+        )
+
+    @cached_property
+    def least_squares(self):
+        r"""QR factors of the dense part :math:`R_0\|u\|^2 + P\|Du - d\|^2` of the cost.
+
+        :math:`M = [\sqrt{R_0}\,T;\ \sqrt{P}\,DT] = Q_M R_M`, or None when both are 0.
+        """
+        parts = []
+        if self.R0 > 0:
+            parts.append(math.sqrt(self.R0) * self.pred.T)
+        if self.P_du > 0:
+            parts.append(math.sqrt(self.P_du) * self.DT)
+        if not parts:
+            return None
+        Qm, Rm = np.linalg.qr(np.vstack(parts), mode="reduced")
+        return Qm, Rm
+
+    def cvxpy_values(self, x0: np.ndarray, u_prev: float) -> dict[str, np.ndarray]:
+        r"""Values of the parameters of :func:`condensed_problem` for this solve.
+
+        The dense cost part becomes :math:`\|G c + g\|^2` with :math:`G = [R_M; 0]` and
+        :math:`g = [Q_M^T m;\ \sqrt{x_0^T P_0 x_0 + \|m - Q_M Q_M^T m\|^2}]`, exact,
+        constant included.
+        """
+        pred, N = self.pred, self.N
+        t = pred.Ux @ x0
+        const = float(x0 @ pred.P0 @ x0)
+        G = np.zeros((N + 1, N))
+        g = np.zeros(N + 1)
+        ls = self.least_squares
+        if ls is not None:
+            Qm, Rm = ls
+            parts = []
+            if self.R0 > 0:
+                parts.append(math.sqrt(self.R0) * t)
+            if self.P_du > 0:
+                d = np.zeros(N + 1)
+                d[0] = u_prev
+                parts.append(math.sqrt(self.P_du) * (self.D @ t - d))
+            m = np.concatenate(parts)
+            g[:N] = Qm.T @ m
+            const += float(np.sum((m - Qm @ g[:N]) ** 2))
+            G[:N] = Rm
+        g[N] = math.sqrt(max(const, 0.0))
+        values = {"r_sqrt": np.sqrt(pred.r), "G": G, "g": g, "T": pred.T, "t": t}
+        if pred.H is not None:
+            values["H"], values["h"] = pred.H, pred.Fx @ x0
+        if pred.E.shape[0]:
+            values["E"], values["e"] = pred.E, pred.Ex @ x0
+        return values
+
+
+def condensed_problem(mpc) -> cp.Problem:
+    r"""The problem of the module docstring as a DPP CVXPY problem for ``mpc``.
+
+    Its parameters (``r_sqrt``, ``G``, ``g``, ``T``, ``t``, ``H``, ``h``, ``E``, ``e``)
+    are computed in numpy by :meth:`CondensedData.cvxpy_values`; Q, R and the Δu weight
+    are folded into them (DPP forbids a parameter times :math:`\|G c + g\|^2`).
+    """
+    model, N, p = mpc.model, mpc.horizon, mpc.parameters
+    c = cp.Variable(N, name="c")  # c_i = u_i - K_i x_i, the pre-stabilized unknowns
+    mpc.variables = {"c": c}
+    p["r_sqrt"] = cp.Parameter(N, nonneg=True, name="r_sqrt", value=np.ones(N))
+    p["G"] = cp.Parameter((N + 1, N), name="G", value=np.zeros((N + 1, N)))
+    p["g"] = cp.Parameter(N + 1, name="g", value=np.zeros(N + 1))
+    p["T"] = cp.Parameter((N, N), name="T", value=np.eye(N))
+    p["t"] = cp.Parameter(N, name="t", value=np.zeros(N))
+    u = p["T"] @ c + p["t"]  # u = U_x x0 + T c
+    du = cp.hstack([u, 0.0]) - cp.hstack([p["u_prev"], u])  # Δu = D u - d
+
+    # (25), (26), (28): x0^T P0 x0 + Σ r_i c_i² + R_0‖u‖² + P‖Δu‖², the last two and the
+    # constant in ‖G c + g‖²; the slack penalty is added with (29d)-(29e) below
+    objective = cp.sum_squares(cp.multiply(p["r_sqrt"], c)) + cp.sum_squares(p["G"] @ c + p["g"])
+    # (29c) and (26) on u and Δu
+    constraints = input_constraints(p, u, du)
+    # (29d)-(29e) on the point values S x_k = F_x x0 + H c, k = 1..N
+    if mpc.x_bounds is not None:
+        p["H"] = cp.Parameter((N, N), name="H", value=np.zeros((N, N)))
+        p["h"] = cp.Parameter(N, name="h", value=np.zeros(N))
+        objective = objective + point_constraints(mpc, p["H"] @ c + p["h"], constraints)
+    # (29f): x_us(N) = E_x x0 + E c = 0
+    if model.n_unstable:
+        n_s = model.n_unstable
+        p["E"] = cp.Parameter((n_s, N), name="E", value=np.zeros((n_s, N)))
+        p["e"] = cp.Parameter(n_s, name="e", value=np.zeros(n_s))
+        constraints += [p["E"] @ c + p["e"] == 0]
+    return cp.Problem(cp.Minimize(objective), constraints)

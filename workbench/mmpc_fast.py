@@ -1,0 +1,152 @@
+r"""The fast path of the condensed MMPC: DAQP hot-started, and its answer certified.
+
+``solve(..., fast=True)`` hands the dense QP of :class:`~workbench.mmpc_condensed.CondensedData`
+to DAQP's own model object (:class:`daqp.Model`), one per actuator path. The Hessian and
+the constraint rows depend only on the path, so the model is set up once per path and
+each re-solve only updates the linear term and the bounds; DAQP then starts from the
+active set of the previous solve of that path (a hot start).
+
+No answer is taken on trust. A point :math:`z` with multipliers :math:`\lambda` (DAQP's
+convention: :math:`\lambda_i > 0` on an active upper bound, :math:`< 0` on a lower one)
+is accepted only if it satisfies the KKT conditions of
+
+.. math::
+
+    \min_z \tfrac12 z^T H z + f^T z \quad\text{s.t.}\quad
+    l \le \begin{bmatrix} I \\ A \end{bmatrix} z \le u
+
+to the scaled tolerances of :data:`KKT_TOLERANCES`:
+
+* stationarity
+  :math:`\|H z + f + [I; A]^T \lambda\|_\infty \le \tau_s (1 + \max(\|Hz\|_\infty,
+  \|f\|_\infty, \|[I;A]^T\lambda\|_\infty))`;
+* primal feasibility: every row within :math:`\tau_p (1 + |\text{bound}|)` of its bounds;
+* dual feasibility and complementarity together, as the duality gap
+  :math:`\sum_i \lambda_i^+ (u_i - a_i^T z) + \lambda_i^- (a_i^T z - l_i) \le
+  \tau_c (1 + |J(z)|)` (a multiplier on an infinite bound makes it infinite). For a
+  primal-feasible point with exact stationarity this sum is the gap between the primal
+  and the dual objective, so it bounds :math:`J(z) - J^\star`.
+
+Otherwise (and whenever DAQP reports anything but optimal or infeasible) the caller falls
+back to a certified solve; see :meth:`workbench.mmpc.MMPCProblem.solve`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Scaled tolerances of the KKT check (see the module docstring): stationarity, primal
+#: feasibility, and the duality gap relative to :math:`1 + |J|`.
+KKT_TOLERANCES = {"stationarity": 1e-9, "primal": 1e-9, "gap": 1e-9}
+#: DAQP settings of the fast path: a primal tolerance well below the check's.
+DAQP_SETTINGS = {"primal_tol": 1e-10}
+#: DAQP exit flags (DAQP's ``DAQP_EXIT_*``) and what the fast path does with them.
+DAQP_OPTIMAL = (1, 2, 4)  # optimal, soft optimal, optimal inexact: certify
+DAQP_INFEASIBLE = -1  # DAQP proved the feasible set empty
+DAQP_FLAGS = {
+    1: "optimal",
+    2: "soft optimal",
+    4: "optimal (inexact)",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "nonconvex",
+    -6: "overdetermined initial active set",
+    -7: "time limit",
+}
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The scaled KKT residuals of one answer, and whether all meet their tolerance."""
+
+    stationarity: float
+    primal: float
+    gap: float
+
+    @property
+    def ok(self) -> bool:
+        t = KKT_TOLERANCES
+        return bool(
+            self.stationarity <= t["stationarity"] and self.primal <= t["primal"]
+            and self.gap <= t["gap"]
+        )  # fmt: skip
+
+
+def certify(H, f, A, lo, hi, z, lam, cost) -> Certificate:
+    """KKT residuals of ``z``, ``lam`` for the QP with simple bounds on every variable.
+
+    ``lo``, ``hi`` hold the variable bounds first, then the bounds of the rows of ``A``;
+    ``lam`` the multipliers in the same order.
+    """
+    nz = z.size
+    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(lam)) and np.isfinite(cost)):
+        return Certificate(np.inf, np.inf, np.inf)
+    Hz = H @ z
+    At_lam = lam[:nz] + A.T @ lam[nz:]
+    grad = Hz + f + At_lam
+    scale = 1.0 + max(_norm(Hz), _norm(f), _norm(At_lam))
+    stationarity = _norm(grad) / scale
+    rows = np.concatenate([z, A @ z])
+    with np.errstate(invalid="ignore"):
+        below = np.where(np.isfinite(lo), (lo - rows) / (1.0 + np.abs(lo)), 0.0)
+        above = np.where(np.isfinite(hi), (rows - hi) / (1.0 + np.abs(hi)), 0.0)
+    primal = max(0.0, float(np.max(below, initial=0.0)), float(np.max(above, initial=0.0)))
+    up, down = np.maximum(lam, 0.0), np.maximum(-lam, 0.0)
+    with np.errstate(invalid="ignore"):
+        gap_up = np.where(up > 0, up * (hi - rows), 0.0)
+        gap_down = np.where(down > 0, down * (rows - lo), 0.0)
+    gap = float(np.sum(np.abs(gap_up)) + np.sum(np.abs(gap_down))) / (1.0 + abs(cost))
+    return Certificate(stationarity, primal, gap if np.isfinite(gap) else np.inf)
+
+
+def _norm(v: np.ndarray) -> float:
+    return float(np.max(np.abs(v), initial=0.0))
+
+
+class DaqpPath:
+    """One :class:`daqp.Model` for one actuator path, hot-started across re-solves."""
+
+    def __init__(self, data, solver_opts: dict | None = None) -> None:
+        self.data = data
+        self.settings = {**DAQP_SETTINGS, **(solver_opts or {})}
+        self.model = None
+        nz, m = data.nz, len(data.A)
+        self.sense = np.zeros(nz + m, dtype=np.int32)
+        self.sense[nz:][data.equality] = 5  # DAQP's equality constraint
+
+    def solve(self, f, bl, bu):
+        """Solve with the linear term ``f`` and row bounds ``bl``, ``bu``.
+
+        Returns ``(z, lam, exitflag, solver_time, lo, hi)`` with ``lo``, ``hi`` the bounds
+        of every constraint in DAQP's order (variables first).
+        """
+        import daqp
+
+        d = self.data
+        lo = np.concatenate([d.lb, bl])
+        hi = np.concatenate([d.ub, bu])
+        if self.model is None:
+            self.model = daqp.Model()
+            self.model.settings = self.settings
+            flag, _ = self.model.setup(d.H, f, d.A, hi, lo, self.sense)
+            if flag < 0:  # DAQP refused the data (e.g. an empty or dependent equality row)
+                self.model = None
+                nan = np.full(d.nz, np.nan)
+                return nan, np.full(lo.size, np.nan), int(flag), np.nan, lo, hi
+        else:  # same H and A: only f and the bounds change; the active set is kept
+            self.model.update(f=f, bupper=hi, blower=lo)
+        z, _, flag, info = self.model.solve()
+        if flag < 0:
+            self.model = None  # the working set is not reliable: set up afresh next time
+        return (
+            np.array(z, dtype=float),
+            np.array(info["lam"], dtype=float),
+            int(flag),
+            float(info.get("solve_time", np.nan)),
+            lo,
+            hi,
+        )

@@ -1,0 +1,487 @@
+r"""The parametrized MMPC problem, :class:`MMPCProblem`: set parameters, solve, certify.
+
+:func:`workbench.mmpc.build_mmpc` builds it. Which paths a solve can take:
+
+* ``formulation="sparse"`` (the default): the readable problem of
+  :mod:`workbench.mmpc_sparse` through CVXPY;
+* ``formulation="condensed"``: the pre-stabilized condensed problem of
+  :mod:`workbench.mmpc_condensed` through CVXPY, or, with ``solve(..., fast=True)``,
+  straight to DAQP with a KKT check (:mod:`workbench.mmpc_fast`).
+
+Whatever path runs, a plan is returned as ``"optimal"`` only when it was proven so. An
+uncertified answer (the fast path failing its KKT check, a DAQP error, a solver error or
+an ``optimal_inaccurate`` status) is replaced by a *certified solve*: the sparse problem
+with Clarabel at tight tolerances (:data:`CERTIFIER_OPTS`), whose optimality or
+infeasibility certificate decides; the solution then has ``fallback=True`` and
+:attr:`MMPCProblem.fallbacks` counts it. A user's own iteration limit (``"user_limit"``)
+is reported as it is.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import OrderedDict
+from functools import cached_property
+from typing import NamedTuple
+
+import cvxpy as cp
+import numpy as np
+
+from . import _validate as check
+from .condensed import CondensedQP, condensed_bytes, prediction
+from .mmpc_condensed import CondensedData, condensed_problem
+from .mmpc_fast import DAQP_INFEASIBLE, DAQP_OPTIMAL, DaqpPath, certify
+from .mmpc_solution import INFEASIBLE_STATUSES, MMPCSolution, all_finite
+from .mmpc_sparse import sparse_problem, terminal_weights
+
+#: CVXPY's COO canonicalization backend compiles these problems several times faster than
+#: the default and in time linear in N; None falls back to CVXPY's default.
+CANON_BACKEND = getattr(cp.settings, "COO_CANON_BACKEND", None)
+#: Extra arguments of ``Problem.solve`` per solver. PROXQP: CVXPY 1.9's warm re-solve
+#: calls proxsuite's ``update()`` with arguments proxsuite 0.8 rejects, so start cold.
+_SOLVE_KW = {"PROXQP": {"warm_start": False}}
+#: Clarabel's tolerances in the certified solve.
+CERTIFIER_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+#: Memory the condensed data of recent actuator paths may take (see ``_path``).
+CACHE_BUDGET_BYTES = 256 * 2**20
+#: At most this many actuator paths are cached.
+CACHE_SIZE = 64
+#: Statuses after which the certified solve decides (see the module docstring).
+UNCERTIFIED = (cp.SOLVER_ERROR, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED)
+
+
+class _Result(NamedTuple):
+    status: str
+    u: np.ndarray | None = None
+    x: np.ndarray | None = None
+    slack: np.ndarray | None = None
+    cost: float = math.inf
+    solver_time: float = math.nan
+    fallback: bool = False
+    note: str = ""
+
+
+class MMPCProblem:
+    r"""The parametrized MMPC problem built by :func:`~workbench.mmpc.build_mmpc`.
+
+    Attributes
+    ----------
+    problem : cvxpy.Problem
+        The DPP problem (26), (28), (29a)–(29f) (sparse) or its condensed form; its
+        parameters are listed in ``parameters`` and :meth:`solve` sets them.
+    model : ModalModel
+        The modal model the controller predicts with.
+    horizon : int
+        Horizon N, in steps of ``model.dt``.
+    formulation : {"sparse", "condensed"}
+    cost_modes : {"all", "slow"}
+    solver : str
+        CVXPY solver name (for ``fast=True``: DAQP's model object is used directly).
+    parameters : dict[str, cvxpy.Parameter]
+    variables : dict[str, cvxpy.Variable]
+        Sparse: ``"x"``, ``"u"``, ``"du"``, ``"epsilon"`` (soft point constraint);
+        condensed: ``"c"`` (:math:`c_i = u_i - K_i x_i`) and ``"epsilon"``.
+    point_constraints : list[cvxpy.Constraint]
+        The rows (29d)–(29e); after a solve their ``dual_value`` are the multipliers.
+    Q, R, du_weight, slack_weight, slack_quadratic_weight : float
+        Current weights (change them with :meth:`update`).
+    u_bounds, x_bounds : (float, float) or None
+    du_max : float or None
+    constraint_point : float or None
+    fallbacks : int
+        How many solves so far were decided by the certified solve.
+    """
+
+    def __init__(self, model, horizon, args: dict, formulation, solver, solver_opts) -> None:
+        self.model, self.horizon = model, horizon
+        self.formulation, self.solver = formulation, solver
+        self.solver_opts = dict(solver_opts or {})
+        self.cost_modes = args["cost_modes"]
+        self.constraint_point = args["constraint_point"]
+        self.u_bounds, self.du_max = args["u_bounds"], args["du_max"]
+        self.x_bounds = args["x_bounds"] if self.constraint_point is not None else None
+        for name in ("Q", "R", "du_weight", "slack_weight", "slack_quadratic_weight"):
+            setattr(self, name, args[name])
+        self.soft = math.isfinite(self.slack_weight)
+        self._args = dict(args)
+        n = model.n_modes
+        self.cost_rows = slice(0, n) if self.cost_modes == "all" else model.slow  # the set I
+        self.terminal = terminal_weights(model) if self.cost_modes == "all" else np.zeros(n)
+        self.point_constraints: list[cp.Constraint] = []
+        self.fallbacks = 0
+        self._paths: OrderedDict[bytes, dict] = OrderedDict()
+        self._cache_size = max(
+            1, min(CACHE_SIZE, CACHE_BUDGET_BYTES // condensed_bytes(horizon, n))
+        )
+        self._error = ""
+        p = self.parameters = {}
+        if formulation == "sparse":
+            p["x0"] = cp.Parameter(n, name="x0", value=np.zeros(n))
+            p["Q"] = cp.Parameter(nonneg=True, name="Q", value=self.Q)
+            p["R"] = cp.Parameter(nonneg=True, name="R", value=self.R)
+            p["du_weight"] = cp.Parameter(nonneg=True, name="du_weight", value=self.du_weight)
+        p["u_prev"] = cp.Parameter(name="u_prev", value=0.0)
+        if self.soft and self.x_bounds is not None:
+            p["slack_weight"] = cp.Parameter(
+                nonneg=True, name="slack_weight", value=self.slack_weight
+            )
+            p["slack_quadratic_weight"] = cp.Parameter(
+                nonneg=True, name="slack_quadratic_weight", value=self.slack_quadratic_weight
+            )
+        for name, pair in (("u", self.u_bounds), ("x", self.x_bounds)):
+            for side, value in zip(("min", "max"), pair or (), strict=False):
+                if math.isfinite(value):
+                    p[f"{name}_{side}"] = cp.Parameter(name=f"{name}_{side}", value=value)
+        if self.du_max is not None:
+            p["du_max"] = cp.Parameter(nonneg=True, name="du_max", value=self.du_max)
+        if formulation == "sparse":
+            if self.x_bounds is not None:
+                p["S"] = cp.Parameter(n, name="S", value=self._S)
+            self.problem = sparse_problem(self)
+        else:
+            self.problem = condensed_problem(self)
+
+    # -- solving ----------------------------------------------------------------------------
+    def solve(self, x0, positions, u_prev: float = 0.0, fast: bool = False) -> MMPCSolution:
+        r"""Solve the MMPC problem from modal state ``x0`` with the actuator at ``positions``.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,)
+            Measured modal state :math:`x(\iota)`.
+        positions : float or array_like, shape (N,)
+            Actuator position, or one position :math:`q_i` per step of the horizon (the
+            actuator may move inside the horizon). Each in :math:`[0, l]`.
+        u_prev : float
+            The input applied in the previous step, for :math:`\Delta u_0`. Default 0.
+        fast : bool
+            Only for ``formulation="condensed"``: skip CVXPY and hand the dense QP to
+            DAQP's model object, set up once per actuator path and hot-started from the
+            previous active set; the answer is kept only if it passes the KKT check of
+            :mod:`workbench.mmpc_fast`, else the certified solve decides.
+            ``benchmarks/mmpc_solve.py`` measures every path.
+
+        Returns
+        -------
+        MMPCSolution
+            Never raises for an infeasible problem; see :meth:`MMPCSolution.raise_for_status`.
+        """
+        start = time.perf_counter()
+        x0 = self._check_x0(x0)
+        q, key = self._check_positions(positions)
+        u_prev = check.real_number("u_prev", u_prev)
+        if not math.isfinite(u_prev):
+            raise ValueError(f"u_prev must be finite, got {u_prev!r}")
+        if not isinstance(fast, bool | np.bool_):
+            raise TypeError(f"fast must be True or False, got {fast!r}")
+        if fast and self.formulation != "condensed":
+            raise ValueError("fast=True needs formulation='condensed'")
+        if fast:
+            result = self._solve_fast(x0, q, key, u_prev)
+        else:
+            result = self._solve_cvxpy(x0, q, key, u_prev)
+        if result.status in UNCERTIFIED and self._certifier is not None:
+            result = self._certified(x0, q, u_prev)
+        return self._solution(result, q, start)
+
+    def _solution(self, r: _Result, q, start) -> MMPCSolution:
+        status, note = r.status, r.note
+        if status == cp.OPTIMAL and not all_finite(r.u, r.x, r.slack, r.cost):
+            status, note = cp.SOLVER_ERROR, "the plan has non-finite numbers"
+        ok = status == cp.OPTIMAL
+        x = r.x if ok else None
+        cv = x.T @ self._S if ok and self.constraint_point is not None else None
+        return MMPCSolution(
+            u=r.u if ok else None,
+            x=x,
+            slack=r.slack if ok else None,
+            constraint_value=cv,
+            cost=float(r.cost) if ok else math.inf,
+            status=status,
+            solve_time=time.perf_counter() - start,
+            solver_time=r.solver_time,
+            positions=q,
+            dt=self.model.dt,
+            u_bounds=self.u_bounds,
+            x_bounds=self.x_bounds,
+            hint="" if ok else self._hint(q, status, note),
+            fallback=r.fallback,
+        )
+
+    def _solve_cvxpy(self, x0, q, key, u_prev) -> _Result:
+        """Set the parameters and solve ``self.problem`` through CVXPY."""
+        p = self.parameters
+        p["u_prev"].value = u_prev
+        if self.formulation == "sparse":
+            p["x0"].value = x0
+            Bd = self.model.B(q)
+            for b, Bk in zip(self.block_slices, self.B_blocks, strict=True):
+                Bk.value = Bd[:, b]
+        else:
+            data = self._path(q, key)["data"]
+            values = data.cvxpy_values(x0, u_prev)
+            if not all_finite(*values.values()):
+                return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
+            for name, value in values.items():
+                p[name].value = value
+        self._error = ""
+        try:
+            self.problem.solve(
+                solver=self.solver,
+                canon_backend=CANON_BACKEND,
+                **_SOLVE_KW.get(self.solver, {}),
+                **self.solver_opts,
+            )
+            status = str(self.problem.status)
+        except Exception as err:  # a solver or its interface failed: report, don't crash
+            status, self._error = cp.SOLVER_ERROR, f"{type(err).__name__}: {err}"
+        stats = self.problem.solver_stats
+        t = getattr(stats, "solve_time", None) if stats is not None else None
+        solver_time = float(t) if t is not None else math.nan
+        if status != cp.OPTIMAL:
+            return _Result(status, solver_time=solver_time)
+        eps = self.variables.get("epsilon")
+        # the solver meets ε >= 0 to its tolerance; report the slack as nonnegative
+        slack = np.zeros(self.horizon) if eps is None else np.maximum(eps.value, 0.0)
+        if self.formulation == "sparse":
+            u = np.array(self.variables["u"].value, dtype=float)
+            x = np.array(self.variables["x"].value, dtype=float)
+        else:
+            c = np.array(self.variables["c"].value, dtype=float)
+            u, x = values["t"] + data.pred.T @ c, data.pred.predict(x0, c)
+        return _Result(status, u, x, slack, float(self.problem.value), solver_time)
+
+    def _solve_fast(self, x0, q, key, u_prev) -> _Result:
+        """The dense QP straight to DAQP, accepted only with a KKT certificate."""
+        entry = self._path(q, key)
+        data = entry["data"]
+        f, bl, bu, const = data.vectors(x0, u_prev, self._bounds())
+        if not (all_finite(f, const) and not np.isnan(bl).any() and not np.isnan(bu).any()):
+            return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
+        if np.isinf(bl[data.equality]).any() or np.isinf(bu[data.equality]).any():
+            return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
+        if entry.get("daqp") is None:
+            entry["daqp"] = DaqpPath(data, self.solver_opts if self.solver == "DAQP" else None)
+        z, lam, flag, solver_time, lo, hi = entry["daqp"].solve(f, bl, bu)
+        if flag == DAQP_INFEASIBLE:
+            return _Result(cp.INFEASIBLE, solver_time=solver_time)
+        if flag not in DAQP_OPTIMAL:
+            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
+        cost = float(0.5 * z @ data.H @ z + f @ z + const)
+        if not certify(data.H, f, data.A, lo, hi, z, lam, cost).ok:
+            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
+        N = self.horizon
+        c = z[:N]
+        slack = np.maximum(z[N:], 0.0) if data.soft else np.zeros(N)
+        u = data.pred.Ux @ x0 + data.pred.T @ c
+        return _Result(cp.OPTIMAL, u, data.pred.predict(x0, c), slack, cost, solver_time)
+
+    def _certified(self, x0, q, u_prev) -> _Result:
+        """The certified solve: the sparse problem, Clarabel at :data:`CERTIFIER_OPTS`."""
+        self.fallbacks += 1
+        sol = self._certifier.solve(x0, q, u_prev)
+        return _Result(
+            sol.status, sol.u, sol.x, sol.slack, sol.cost, sol.solver_time, True,
+            "the certified solve (sparse, Clarabel) found no optimum either",
+        )  # fmt: skip
+
+    @cached_property
+    def _certifier(self) -> MMPCProblem | None:
+        """The sparse problem with Clarabel at tight tolerances (None if that is this one)."""
+        if self.formulation == "sparse" and self.solver == "CLARABEL":
+            return None
+        from .mmpc import build_mmpc
+
+        args = {k: getattr(self, k) for k in _WEIGHTS + ("u_bounds", "x_bounds", "du_max")}
+        return build_mmpc(
+            self.model, self.horizon, constraint_point=self.constraint_point,
+            cost_modes=self.cost_modes, formulation="sparse", solver="CLARABEL",
+            solver_opts=CERTIFIER_OPTS, **args,
+        )  # fmt: skip
+
+    def compile(self) -> float:
+        """Compile the problem for its solver now; return the seconds CVXPY took."""
+        self.problem.get_problem_data(self.solver, canon_backend=CANON_BACKEND)
+        return float(self.problem.compilation_time)
+
+    def condensed_qp(self, x0, positions, u_prev: float = 0.0) -> CondensedQP:
+        r"""The condensed problem as a dense QP in :math:`z = (c, \epsilon)`, for any solver.
+
+        See :class:`~workbench.mmpc_condensed.CondensedData`; the plan of a point ``z`` is
+        ``qp.u_of(z)``. Needs ``formulation="condensed"``.
+        """
+        if self.formulation != "condensed":
+            raise ValueError("condensed_qp needs formulation='condensed'")
+        x0 = self._check_x0(x0)
+        q, key = self._check_positions(positions)
+        u_prev = check.finite("u_prev", check.real_number("u_prev", u_prev))
+        return self._path(q, key)["data"].qp(x0, u_prev, self._bounds())
+
+    def update(
+        self,
+        *,
+        Q: float | None = None,
+        R: float | None = None,
+        slack_weight: float | None = None,
+        slack_quadratic_weight: float | None = None,
+        du_weight: float | None = None,
+        u_bounds: tuple[float, float] | None = None,
+        x_bounds: tuple[float, float] | None = None,
+        du_max: float | None = None,
+    ) -> MMPCProblem:
+        """Change weights or bounds without recompiling (for sliders). Returns ``self``.
+
+        Only values change: a bound side that was infinite (or absent) at build time
+        stays so; to change the structure, build a new problem. New weights drop the
+        cached condensed data (the feedback and the Hessian depend on them).
+        """
+        p, new = self.parameters, {}
+        checks = {
+            "Q": (Q, check.nonnegative), "R": (R, check.positive),
+            "du_weight": (du_weight, check.nonnegative),
+            "slack_weight": (slack_weight, check.positive),
+            "slack_quadratic_weight": (slack_quadratic_weight, check.nonnegative),
+        }  # fmt: skip
+        for name, (value, rule) in checks.items():
+            if value is not None:
+                new[name] = rule(name, check.real_number(name, value))
+                if name.startswith("slack") and name not in p:
+                    raise ValueError(f"{name}: this problem has no soft point constraint")
+        if du_max is not None:
+            if "du_max" not in p:
+                raise ValueError("du_max: this problem was built without a Δu limit")
+            new["du_max"] = check.positive("du_max", check.real_number("du_max", du_max))
+        for name, old, pair in (("u", self.u_bounds, u_bounds), ("x", self.x_bounds, x_bounds)):
+            if pair is None:
+                continue
+            pair = check.bounds(f"{name}_bounds", pair)
+            if old is None or [math.isfinite(v) for v in pair] != [math.isfinite(v) for v in old]:
+                raise ValueError(
+                    f"{name}_bounds: which sides are finite is fixed at build time "
+                    f"(built with {old!r}); build a new problem to change it"
+                )
+            new[f"{name}_bounds"] = pair
+        for name, value in new.items():  # all checked: now apply
+            setattr(self, name, value)
+            if name in p:
+                p[name].value = value
+            if name.endswith("_bounds"):
+                for side, v in zip(("min", "max"), value, strict=True):
+                    if math.isfinite(v):
+                        p[f"{name[0]}_{side}"].value = v
+        if new.keys() & set(_WEIGHTS):
+            self._paths.clear()
+        if new and "_certifier" in self.__dict__ and self._certifier is not None:
+            self._certifier.update(**new)
+        return self
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _bounds(self) -> dict:
+        return {"u_bounds": self.u_bounds, "x_bounds": self.x_bounds, "du_max": self.du_max}
+
+    def _path(self, q: np.ndarray, key: bytes) -> dict:
+        """The condensed data of the path ``q``, cached (LRU) for recent actuator paths.
+
+        The activation policy scores the same few candidate paths at every decision, so
+        most of its solves are a lookup, a hot-started DAQP call and the KKT check.
+        """
+        entry = self._paths.pop(key, None)
+        if entry is None:
+            model = self.model
+            weights = np.zeros(model.n_modes)
+            weights[self.cost_rows] = 1.0
+            S = self._S if self.x_bounds is not None else None
+            Bd = model.B(q)
+            pred = prediction(
+                model.A, Bd, model.n_unstable, self.Q, self.R, weights, self.terminal, S
+            )
+            structure = {
+                "soft": self.soft and self.x_bounds is not None,
+                "u_bounds": self.u_bounds is not None,
+                "x_max": "x_max" in self.parameters,
+                "x_min": "x_min" in self.parameters,
+                "du_max": self.du_max is not None,
+            }
+            weights = {k: getattr(self, k) for k in _WEIGHTS}
+            entry = {"data": CondensedData(pred, weights, structure)}
+            while len(self._paths) >= self._cache_size:
+                self._paths.popitem(last=False)
+        self._paths[key] = entry  # most recent last
+        return entry
+
+    @cached_property
+    def _S(self) -> np.ndarray:
+        return self.model.point_functional(self.constraint_point)
+
+    def _check_x0(self, x0) -> np.ndarray:
+        n = self.model.n_modes
+        if isinstance(x0, bool | np.bool_):
+            raise TypeError(f"x0 must be {n} real modal coordinates, got {x0!r}")
+        try:
+            arr = np.asarray(x0, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"x0 must be {n} real modal coordinates, got {x0!r}") from None
+        if arr.shape != (n,):
+            raise ValueError(
+                f"x0 must have shape ({n},), one coordinate per mode, got shape {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("x0 must be finite")
+        return arr
+
+    def _check_positions(self, positions) -> tuple[np.ndarray, bytes]:
+        """Positions as an (N,) array and its cache key; checked unless already cached."""
+        N = self.horizon
+        if isinstance(positions, bool | np.bool_) or (
+            isinstance(positions, np.ndarray) and positions.dtype == bool
+        ):
+            raise TypeError(f"positions must be real numbers in the domain, got {positions!r}")
+        try:
+            arr = np.asarray(positions, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"positions must be real numbers, got {positions!r}") from None
+        if arr.ndim == 0:
+            arr = np.full(N, float(arr))
+        if arr.shape != (N,):
+            raise ValueError(
+                f"positions must be a float or have length horizon = {N}, got shape {arr.shape}"
+            )
+        key = arr.tobytes()
+        if key not in self._paths:
+            arr = self.model.pde.check_position("positions", arr)
+        return arr, key
+
+    def _hint(self, q: np.ndarray, status: str, note: str = "") -> str:
+        """What to change when the solve failed, for :meth:`MMPCSolution.raise_for_status`."""
+        if status not in INFEASIBLE_STATUSES:
+            text = (
+                "the solver stopped without a certified optimum; try solver='CLARABEL', a "
+                "larger iteration limit in solver_opts, or rescale Q, R and slack_weight"
+            )
+            if note:
+                text = f"{note}; {text}"
+            return text + (f" (the solver raised {self._error})" if self._error else "")
+        B_slow = np.abs(self.model.input_vector(q)[:, self.model.slow])  # |B_n(q_i)|, (N, n_s)
+        blind = np.flatnonzero(B_slow.max(axis=0) < 1e-9 * max(B_slow.max(), 1.0))
+        hard = "input bounds (29c)" + (" and Δu limit (26)" if self.du_max is not None else "")
+        if self.x_bounds is not None and not self.soft:
+            hard += " and hard point constraint (29d)-(29e)"
+        text = (
+            f"the terminal equality (29f) on the unstable modes and the {hard} cannot all "
+            "hold: move the actuator off a node of an unstable mode, widen u_bounds, or "
+            "lengthen the horizon"
+        )
+        if blind.size:
+            text = (
+                f"the actuator sits on a node of unstable mode(s) {blind.tolist()} at every "
+                "step (B_n(q) = 0), so it cannot steer them to zero as (29f) demands; " + text
+            )
+        return text
+
+
+_WEIGHTS = ("Q", "R", "du_weight", "slack_weight", "slack_quadratic_weight")
+_OVERFLOW = (
+    "the problem data overflow (x0 or u_prev too large for floating point); the optimum "
+    "cannot be represented"
+)
