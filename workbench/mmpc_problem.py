@@ -349,9 +349,10 @@ class MMPCProblem:
                 if name.startswith("slack") and name not in p:
                     raise ValueError(f"{name}: this problem has no soft point constraint")
         if du_max is not None:
+            value = check.positive("du_max", check.real_number("du_max", du_max))
             if "du_max" not in p:
                 raise ValueError("du_max: this problem was built without a Δu limit")
-            new["du_max"] = check.positive("du_max", check.real_number("du_max", du_max))
+            new["du_max"] = value
         for name, old, pair in (("u", self.u_bounds, u_bounds), ("x", self.x_bounds, x_bounds)):
             if pair is None:
                 continue
