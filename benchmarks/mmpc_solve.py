@@ -1,20 +1,21 @@
-"""Speed of the modal MPC on the paper's problem (15 modes, N = 50), in one process.
+"""Speed and accuracy of the modal MPC, every path, in one process.
 
-Run: ``.venv/bin/python benchmarks/mmpc_solve.py``. Every ratio is taken against a
-reference measured in the same process, so machine load cancels out as far as possible.
+Run: ``.venv/bin/python benchmarks/mmpc_solve.py [--quick]``. Every speed figure is
+printed with a ratio to a reference measured in the same process, so that machine load
+cancels out as far as possible.
 
-The re-solves are made from the 250 modal states of the paper's closed loop (actuator at
-0.1, x(0) = sin(πζ), finite-element plant), the sequence a controller actually meets.
-
-1. Re-solve: median of ``mpc.solve`` (sparse, Clarabel, the defaults) against a direct
-   call of Clarabel on the very same problem data (``problem.get_problem_data``), which
-   builds a ``clarabel.DefaultSolver`` and solves. Target: ratio <= 1.3.
-2. First compile at N = 50, 100, 200 (CVXPY's DPP compilation, COO backend). Target:
-   <= 50 ms at N = 50, growing no faster than linearly in N.
-3. The condensed formulation with each installed QP solver, through CVXPY and through
-   the direct dense path (``fast=True``), and its agreement with Clarabel at tight
-   tolerances. Target: the fastest path whose objective is within 1e-6 (relative) of
-   the tight reference solves in <= 2 ms.
+1. Re-solve in the loop (the paper's problem: 15 modes, N = 50), from the 250 modal
+   states of the paper's closed loop: ``mpc.solve(..., fast=True)`` against the bare
+   ``daqp.Model`` update-and-solve on the very same QP (the issue's anchor, 0.16 ms),
+   and against the sparse Clarabel default. Target: median <= 0.5 ms.
+2. Scaling: time per solve and accuracy for n_modes in {15, 30, 60} and N in {50, 100,
+   200, 500, 1000}, per path — the default (sparse, Clarabel), condensed + DAQP fast
+   (first solve, which sets the path up, and hot re-solves), and condensed + DAQP through
+   CVXPY (N <= 200: its DPP compile grows too fast beyond). Accuracy: relative cost error
+   against sparse Clarabel at tolerance 1e-11. ``--quick``: 15 modes, N <= 200.
+3. First compile of the CVXPY problems at N = 50, 100, 200.
+4. The condensed formulation per installed QP solver through CVXPY (skipped with
+   ``--quick``).
 
 BLAS is limited to one thread (small dense products; on a 2-core machine extra threads
 only contend).
@@ -28,19 +29,16 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import math  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 
-import clarabel  # noqa: E402
 import numpy as np  # noqa: E402
-import scipy.sparse as sp  # noqa: E402
-from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (  # noqa: E402
-    dims_to_solver_cones,
-)
 
 from workbench.closed_loop import simulate_fixed  # noqa: E402
 from workbench.galerkin import ReactionDiffusion, modal_model  # noqa: E402
 from workbench.mmpc import CANON_BACKEND, build_mmpc  # noqa: E402
+from workbench.mmpc_fast import DAQP_SETTINGS  # noqa: E402
 from workbench.plant import FiniteElementPlant  # noqa: E402
 
 warnings.filterwarnings("ignore")
@@ -86,56 +84,88 @@ def resolve_times(mpc, states, fast=False):
     return np.array(times), sols
 
 
-def direct_clarabel_times(mpc, states) -> tuple[np.ndarray, np.ndarray]:
-    """Clarabel called directly on the data CVXPY hands it, state by state.
+def bare_daqp_times(mpc, states) -> np.ndarray:
+    """The anchor: DAQP's model object alone, updated and hot-started, on the same QPs."""
+    import daqp
 
-    Two ways: a new ``DefaultSolver`` per solve, and one solver reused with
-    ``update(P, q, A, b)`` (what CVXPY itself does on re-solves).
-    """
-    fresh, reused, solver = [], [], None
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
+    data = mpc._path(*mpc._check_positions(POSITION))["data"]
+    sense = np.zeros(data.nz + len(data.A), dtype=np.int32)
+    sense[data.nz :][data.equality] = 5
+    model, times = None, []
     for x in states:
-        mpc.solve(x, POSITION)  # sets the parameters (and solves; not timed)
-        data, _, _ = mpc.problem.get_problem_data("CLARABEL", canon_backend=CANON_BACKEND)
-        P, q, A, b = sp.triu(data["P"]).tocsc(), data["c"], data["A"], data["b"]
-        cones = dims_to_solver_cones(data["dims"])
+        f, bl, bu, _ = data.vectors(x, 0.0, mpc._bounds())
+        lo, hi = np.concatenate([data.lb, bl]), np.concatenate([data.ub, bu])
         start = time.perf_counter()
-        result = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
-        fresh.append(time.perf_counter() - start)
-        assert str(result.status) == "Solved"
-        start = time.perf_counter()
-        if solver is None:
-            solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
+        if model is None:
+            model = daqp.Model()
+            model.settings = DAQP_SETTINGS
+            model.setup(data.H, f, data.A, hi, lo, sense)
         else:
-            solver.update(P=P, q=q, A=A, b=b)
-        result = solver.solve()
-        reused.append(time.perf_counter() - start)
-        assert str(result.status) == "Solved"
-    return np.array(fresh), np.array(reused[1:])
+            model.update(f=f, bupper=hi, blower=lo)
+        model.solve()
+        times.append(time.perf_counter() - start)
+    return np.array(times[1:])
 
 
 def section_resolve(model, states):
-    print("1. Re-solve on the paper problem (sparse, Clarabel defaults)")
-    mpc = build(model)
-    wrapped, sols = resolve_times(mpc, states)
-    fresh, reused = direct_clarabel_times(mpc, states)
-    solver_only = np.array([s.solver_time for s in sols])
-    direct = min(np.median(fresh), np.median(reused))
-    ratio = np.median(wrapped) / direct
-    print(f"   median mpc.solve                      {ms(np.median(wrapped))}")
-    print(f"   median direct Clarabel, new solver    {ms(np.median(fresh))}   (same data)")
-    print(f"   median direct Clarabel, update+solve  {ms(np.median(reused))}   (same data)")
-    print(f"   median Clarabel solve alone           {ms(np.median(solver_only))}   (its report)")
-    verdict = _ok(ratio <= 1.3)
-    print(f"   ratio mpc.solve / faster direct call  {ratio:8.3f}     target <= 1.3: {verdict}")
+    print("1. Re-solve in the loop, paper problem (15 modes, N = 50), 250 closed-loop states")
+    fast = build(model, formulation="condensed", solver="DAQP")
+    t_fast, sols = resolve_times(fast, states, fast=True)
+    t_bare = bare_daqp_times(fast, states)
+    t_sparse, ref = resolve_times(build(model), states)
+    err = max(abs(s.cost - r.cost) / r.cost for s, r in zip(sols, ref, strict=True))
+    med = float(np.median(t_fast))
+    print(f"   median mpc.solve(fast=True)           {ms(med)}")
+    print(f"   median bare daqp.Model update+solve   {ms(np.median(t_bare))}   (same QPs)")
+    print(f"   median mpc.solve, sparse Clarabel     {ms(np.median(t_sparse))}   (the default)")
+    print(f"   ratio fast / bare DAQP                {med / np.median(t_bare):8.2f}")
+    print(f"   ratio fast / sparse Clarabel          {med / np.median(t_sparse):8.3f}")
+    print(f"   largest relative cost difference to the default: {err:.1e};"
+          f" fallbacks {fast.fallbacks}")  # fmt: skip
+    print(f"   target median <= 0.5 ms: {_ok(med <= 5e-4)}")
     print()
+
+
+def section_scaling(quick: bool):
+    modes = (15,) if quick else (15, 30, 60)
+    horizons = (50, 100, 200) if quick else (50, 100, 200, 500, 1000)
+    print("2. Scaling (paper weights and bounds, x0 = sin(πζ), actuator at 0.1; 3 re-solves)")
+    print("   time per solve; err = relative cost error against sparse Clarabel at 1e-11")
+    head = f"   {'n':>3s} {'N':>5s}  {'default':>11s} {'err':>8s}  {'fast 1st':>11s}"
+    print(head + f" {'fast hot':>11s} {'err':>8s}  {'cvxpy DAQP':>11s} {'err':>8s}")
+    for n in modes:
+        model = modal_model(ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=n, dt=0.016)
+        x0 = model.project(lambda z: np.sin(np.pi * z))
+        xs = [x0 * (1 + 1e-3 * k) for k in range(1, 4)]
+        for N in horizons:
+            truth = build(model, N, solver_opts=TIGHT).solve(x0, POSITION)
+            row = f"   {n:3d} {N:5d}"
+            default = build(model, N)
+            default.solve(x0, POSITION)
+            t = [default.solve(x, POSITION).solve_time for x in xs]
+            row += f"  {ms(np.median(t))} {_err(default.solve(x0, POSITION), truth)}"
+            fast = build(model, N, formulation="condensed", solver="DAQP")
+            first = fast.solve(x0, POSITION, fast=True)
+            t = [fast.solve(x, POSITION, fast=True).solve_time for x in xs]
+            row += f"  {ms(first.solve_time)} {ms(np.median(t))} {_err(first, truth)}"
+            if N <= 200:
+                fast.solve(x0, POSITION)  # compile
+                t = [fast.solve(x, POSITION).solve_time for x in xs]
+                row += f"  {ms(np.median(t))} {_err(fast.solve(x0, POSITION), truth)}"
+            else:
+                row += f"  {'(skipped)':>11s}"
+            print(row, flush=True)
+    print()
+
+
+def _err(sol, truth) -> str:
+    if not (sol.ok and truth.ok):
+        return f"{sol.status[:8]:>8s}"
+    return f"{abs(sol.cost - truth.cost) / abs(truth.cost):8.1e}"
 
 
 def section_compile(model):
     print(f"2. First compile (CVXPY DPP compilation, canon_backend={CANON_BACKEND!r})")
-    cold = build(model).compile()
-    print(f"   cold, first in this process (N = {N}): {ms(cold)}")
     results = {}
     for formulation in ("sparse", "condensed"):
         row = []
@@ -204,12 +234,15 @@ def _ok(flag: bool) -> str:
 
 
 def main() -> None:
+    quick = "--quick" in sys.argv[1:]
     model = modal_model(ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=15, dt=0.016)
-    print("MMPC benchmark: 15 modes, N = 50, h = 0.016, actuator at 0.1 (paper §III)\n")
-    section_compile(model)  # first, so that the cold compile is really the first
+    print("MMPC benchmark: h = 0.016, actuator at 0.1, the paper's weights (§III)\n")
     states = closed_loop_states(model)
     section_resolve(model, states)
-    section_condensed(model, states)
+    section_scaling(quick)
+    section_compile(model)
+    if not quick:
+        section_condensed(model, states)
 
 
 if __name__ == "__main__":

@@ -155,6 +155,49 @@ class CondensedData:
         bu = np.concatenate(hi) if hi else np.zeros(0)
         return f, bl, bu, const
 
+    def affine_vectors(self, x0: np.ndarray, u_prev: float, bounds: dict):
+        r""":meth:`vectors` through their affine maps in :math:`y = (x_0, u_{prev})`.
+
+        ``f``, ``b_l`` and ``b_u`` are affine in :math:`y` and ``const`` is a quadratic
+        form :math:`y^T C y`, so the maps are taken once per path and bounds (from
+        :meth:`vectors` at :math:`y = 0` and the unit vectors) and a re-solve costs one
+        matrix-vector product; the fast path uses this.
+        """
+        key = (bounds["u_bounds"], bounds["x_bounds"], bounds["du_max"])
+        maps = self.__dict__.get("_affine")
+        if maps is None or maps[0] != key:
+            maps = self.__dict__["_affine"] = (key, *self._affine_maps(bounds))
+        _, base, J, C, sizes = maps
+        y = np.append(x0, u_prev)
+        v = base + J @ y
+        nz, m = sizes
+        return v[:nz], v[nz : nz + m], v[nz + m :], float(y @ C @ y)
+
+    def _affine_maps(self, bounds: dict):
+        n = self.pred.Ux.shape[1]
+        f0, bl0, bu0, _ = self.vectors(np.zeros(n), 0.0, bounds)
+        base = np.concatenate([f0, bl0, bu0])
+        columns = []
+        for j in range(n + 1):
+            y = np.zeros(n + 1)
+            y[j] = 1.0
+            f, bl, bu, _ = self.vectors(y[:n], y[n], bounds)
+            with np.errstate(invalid="ignore"):
+                columns.append(np.concatenate([f, bl, bu]) - base)
+        J = np.where(np.isfinite(base)[:, None], np.column_stack(columns), 0.0)
+        # const = x0^T P0 x0 + R_0 |U_x x0|^2 + P |D U_x x0 - u_prev e_0|^2 = y^T C y
+        M = [np.hstack([np.zeros((0, n)), np.zeros((0, 1))])]
+        if self.R0 > 0:
+            M.append(np.sqrt(self.R0) * np.hstack([self.pred.Ux, np.zeros((self.N, 1))]))
+        if self.P_du > 0:
+            e0 = np.zeros((self.N + 1, 1))
+            e0[0] = -1.0
+            M.append(np.sqrt(self.P_du) * np.hstack([self.D @ self.pred.Ux, e0]))
+        M = np.vstack(M)
+        C = M.T @ M
+        C[:n, :n] += self.pred.P0
+        return base, J, C, (self.nz, bl0.size)
+
     def qp(self, x0: np.ndarray, u_prev: float, bounds: dict) -> CondensedQP:
         """The same QP in ``qpsolvers`` form (one-sided rows ``G z <= h``, ``A z = b``)."""
         f, bl, bu, const = self.vectors(x0, u_prev, bounds)

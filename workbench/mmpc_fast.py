@@ -83,28 +83,28 @@ def certify(H, f, A, lo, hi, z, lam, cost) -> Certificate:
     ``lam`` the multipliers in the same order.
     """
     nz = z.size
-    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(lam)) and np.isfinite(cost)):
+    if not (np.isfinite(z).all() and np.isfinite(lam).all() and np.isfinite(cost)):
         return Certificate(np.inf, np.inf, np.inf)
     Hz = H @ z
     At_lam = lam[:nz] + A.T @ lam[nz:]
     grad = Hz + f + At_lam
-    scale = 1.0 + max(_norm(Hz), _norm(f), _norm(At_lam))
-    stationarity = _norm(grad) / scale
+    scale = 1.0 + max(np.abs(Hz).max(), np.abs(f).max(), np.abs(At_lam).max())
+    stationarity = float(np.abs(grad).max() / scale)
     rows = np.concatenate([z, A @ z])
-    with np.errstate(invalid="ignore"):
-        below = np.where(np.isfinite(lo), (lo - rows) / (1.0 + np.abs(lo)), 0.0)
-        above = np.where(np.isfinite(hi), (rows - hi) / (1.0 + np.abs(hi)), 0.0)
-    primal = max(0.0, float(np.max(below, initial=0.0)), float(np.max(above, initial=0.0)))
-    up, down = np.maximum(lam, 0.0), np.maximum(-lam, 0.0)
-    with np.errstate(invalid="ignore"):
-        gap_up = np.where(up > 0, up * (hi - rows), 0.0)
-        gap_down = np.where(down > 0, down * (rows - lo), 0.0)
-    gap = float(np.sum(np.abs(gap_up)) + np.sum(np.abs(gap_down))) / (1.0 + abs(cost))
+    # an infinite bound becomes _BIG: never violated, and a multiplier on it makes the
+    # gap astronomically large (dual infeasible) instead of NaN
+    lo, hi = np.maximum(lo, -_BIG), np.minimum(hi, _BIG)
+    primal = max(
+        0.0,
+        float(((lo - rows) / (1.0 + np.abs(lo))).max()),
+        float(((rows - hi) / (1.0 + np.abs(hi))).max()),
+    )
+    gap_terms = np.maximum(lam, 0.0) * (hi - rows) + np.maximum(-lam, 0.0) * (rows - lo)
+    gap = float(np.abs(gap_terms).sum()) / (1.0 + abs(cost))
     return Certificate(stationarity, primal, gap if np.isfinite(gap) else np.inf)
 
 
-def _norm(v: np.ndarray) -> float:
-    return float(np.max(np.abs(v), initial=0.0))
+_BIG = 1e300
 
 
 class DaqpPath:
@@ -117,6 +117,8 @@ class DaqpPath:
         nz, m = data.nz, len(data.A)
         self.sense = np.zeros(nz + m, dtype=np.int32)
         self.sense[nz:][data.equality] = 5  # DAQP's equality constraint
+        self.lo = np.concatenate([data.lb, np.zeros(m)])  # bounds, variables first
+        self.hi = np.concatenate([data.ub, np.zeros(m)])
 
     def solve(self, f, bl, bu):
         """Solve with the linear term ``f`` and row bounds ``bl``, ``bu``.
@@ -127,8 +129,8 @@ class DaqpPath:
         import daqp
 
         d = self.data
-        lo = np.concatenate([d.lb, bl])
-        hi = np.concatenate([d.ub, bu])
+        lo, hi = self.lo, self.hi
+        lo[d.nz :], hi[d.nz :] = bl, bu
         if self.model is None:
             self.model = daqp.Model()
             self.model.settings = self.settings
@@ -147,6 +149,6 @@ class DaqpPath:
             np.array(info["lam"], dtype=float),
             int(flag),
             float(info.get("solve_time", np.nan)),
-            lo,
-            hi,
+            lo.copy(),
+            hi.copy(),
         )

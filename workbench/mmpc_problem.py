@@ -256,10 +256,12 @@ class MMPCProblem:
         """The dense QP straight to DAQP, accepted only with a KKT certificate."""
         entry = self._path(q, key)
         data = entry["data"]
-        f, bl, bu, const = data.vectors(x0, u_prev, self._bounds())
-        if not (all_finite(f, const) and not np.isnan(bl).any() and not np.isnan(bu).any()):
-            return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
-        if np.isinf(bl[data.equality]).any() or np.isinf(bu[data.equality]).any():
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is checked below
+            f, bl, bu, const = data.affine_vectors(x0, u_prev, self._bounds())
+        eq = data.equality
+        if not (
+            all_finite(f, const, bu[eq]) and not np.isnan(bl).any() and not np.isnan(bu).any()
+        ):
             return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
         if entry.get("daqp") is None:
             entry["daqp"] = DaqpPath(data, self.solver_opts if self.solver == "DAQP" else None)

@@ -109,4 +109,7 @@ class MMPCSolution:
 
 def all_finite(*arrays) -> bool:
     """True when every given array or number (None skipped) is finite."""
-    return all(a is None or bool(np.all(np.isfinite(a))) for a in arrays)
+    for a in arrays:
+        if a is not None and not np.isfinite(a).all():
+            return False
+    return True
