@@ -37,7 +37,7 @@ from functools import cached_property
 import cvxpy as cp
 import numpy as np
 
-from .condensed import CondensedQP, Prediction, difference_matrix
+from .condensed import CondensedQP, Prediction, difference_matrix, prediction
 from .mmpc_sparse import input_constraints, point_constraints
 
 
@@ -310,3 +310,24 @@ def condensed_problem(mpc) -> cp.Problem:
         p["e"] = cp.Parameter(n_s, name="e", value=np.zeros(n_s))
         constraints += [p["E"] @ c + p["e"] == 0]
     return cp.Problem(cp.Minimize(objective), constraints)
+
+
+def path_data(mpc, q: np.ndarray) -> CondensedData:
+    """The :class:`CondensedData` of the actuator path ``q`` for the current weights of
+    the :class:`~workbench.mmpc_problem.MMPCProblem` ``mpc``."""
+    model = mpc.model
+    weights = np.zeros(model.n_modes)
+    weights[mpc.cost_rows] = 1.0
+    S = mpc._S if mpc.x_bounds is not None else None
+    pred = prediction(
+        model.A, model.B(q), model.n_unstable, mpc.Q, mpc.R, weights, mpc.terminal, S
+    )
+    structure = {
+        "soft": mpc.soft and mpc.x_bounds is not None,
+        "u_bounds": mpc.u_bounds is not None,
+        "x_max": "x_max" in mpc.parameters,
+        "x_min": "x_min" in mpc.parameters,
+        "du_max": mpc.du_max is not None,
+    }
+    names = ("Q", "R", "du_weight", "slack_weight", "slack_quadratic_weight")
+    return CondensedData(pred, {k: getattr(mpc, k) for k in names}, structure)

@@ -29,10 +29,11 @@ import cvxpy as cp
 import numpy as np
 
 from . import _validate as check
-from .condensed import CondensedQP, condensed_bytes, prediction
-from .mmpc_condensed import CondensedData, condensed_problem
+from . import mmpc_checks as checks
+from .condensed import CondensedQP, condensed_bytes
+from .mmpc_condensed import condensed_problem, path_data
 from .mmpc_fast import DAQP_INFEASIBLE, DAQP_OPTIMAL, DaqpPath, certify
-from .mmpc_solution import INFEASIBLE_STATUSES, MMPCSolution, all_finite
+from .mmpc_solution import MMPCSolution, all_finite
 from .mmpc_sparse import sparse_problem, terminal_weights
 
 #: CVXPY's COO canonicalization backend compiles these problems several times faster than
@@ -391,23 +392,7 @@ class MMPCProblem:
         """
         entry = self._paths.pop(key, None)
         if entry is None:
-            model = self.model
-            weights = np.zeros(model.n_modes)
-            weights[self.cost_rows] = 1.0
-            S = self._S if self.x_bounds is not None else None
-            Bd = model.B(q)
-            pred = prediction(
-                model.A, Bd, model.n_unstable, self.Q, self.R, weights, self.terminal, S
-            )
-            structure = {
-                "soft": self.soft and self.x_bounds is not None,
-                "u_bounds": self.u_bounds is not None,
-                "x_max": "x_max" in self.parameters,
-                "x_min": "x_min" in self.parameters,
-                "du_max": self.du_max is not None,
-            }
-            weights = {k: getattr(self, k) for k in _WEIGHTS}
-            entry = {"data": CondensedData(pred, weights, structure)}
+            entry = {"data": path_data(self, q)}
             while len(self._paths) >= self._cache_size:
                 self._paths.popitem(last=False)
         self._paths[key] = entry  # most recent last
@@ -418,69 +403,14 @@ class MMPCProblem:
         return self.model.point_functional(self.constraint_point)
 
     def _check_x0(self, x0) -> np.ndarray:
-        n = self.model.n_modes
-        if isinstance(x0, bool | np.bool_):
-            raise TypeError(f"x0 must be {n} real modal coordinates, got {x0!r}")
-        try:
-            arr = np.asarray(x0, dtype=float)
-        except (TypeError, ValueError):
-            raise TypeError(f"x0 must be {n} real modal coordinates, got {x0!r}") from None
-        if arr.shape != (n,):
-            raise ValueError(
-                f"x0 must have shape ({n},), one coordinate per mode, got shape {arr.shape}"
-            )
-        if not np.all(np.isfinite(arr)):
-            raise ValueError("x0 must be finite")
-        return arr
+        return checks.state(self, x0)
 
     def _check_positions(self, positions) -> tuple[np.ndarray, bytes]:
         """Positions as an (N,) array and its cache key; checked unless already cached."""
-        N = self.horizon
-        if isinstance(positions, bool | np.bool_) or (
-            isinstance(positions, np.ndarray) and positions.dtype == bool
-        ):
-            raise TypeError(f"positions must be real numbers in the domain, got {positions!r}")
-        try:
-            arr = np.asarray(positions, dtype=float)
-        except (TypeError, ValueError):
-            raise TypeError(f"positions must be real numbers, got {positions!r}") from None
-        if arr.ndim == 0:
-            arr = np.full(N, float(arr))
-        if arr.shape != (N,):
-            raise ValueError(
-                f"positions must be a float or have length horizon = {N}, got shape {arr.shape}"
-            )
-        key = arr.tobytes()
-        if key not in self._paths:
-            arr = self.model.pde.check_position("positions", arr)
-        return arr, key
+        return checks.positions(self, positions)
 
     def _hint(self, q: np.ndarray, status: str, note: str = "") -> str:
-        """What to change when the solve failed, for :meth:`MMPCSolution.raise_for_status`."""
-        if status not in INFEASIBLE_STATUSES:
-            text = (
-                "the solver stopped without a certified optimum; try solver='CLARABEL', a "
-                "larger iteration limit in solver_opts, or rescale Q, R and slack_weight"
-            )
-            if note:
-                text = f"{note}; {text}"
-            return text + (f" (the solver raised {self._error})" if self._error else "")
-        B_slow = np.abs(self.model.input_vector(q)[:, self.model.slow])  # |B_n(q_i)|, (N, n_s)
-        blind = np.flatnonzero(B_slow.max(axis=0) < 1e-9 * max(B_slow.max(), 1.0))
-        hard = "input bounds (29c)" + (" and Δu limit (26)" if self.du_max is not None else "")
-        if self.x_bounds is not None and not self.soft:
-            hard += " and hard point constraint (29d)-(29e)"
-        text = (
-            f"the terminal equality (29f) on the unstable modes and the {hard} cannot all "
-            "hold: move the actuator off a node of an unstable mode, widen u_bounds, or "
-            "lengthen the horizon"
-        )
-        if blind.size:
-            text = (
-                f"the actuator sits on a node of unstable mode(s) {blind.tolist()} at every "
-                "step (B_n(q) = 0), so it cannot steer them to zero as (29f) demands; " + text
-            )
-        return text
+        return checks.hint(self, q, status, note)
 
 
 _WEIGHTS = ("Q", "R", "du_weight", "slack_weight", "slack_quadratic_weight")
