@@ -5,8 +5,10 @@ building the model, the MPC, the plant and the DMOC transfer table; the switchin
 closed loop, split into MPC solves, plant steps and the rest — and, as a reference run
 in the same process, the same loop with the actuator fixed, with their ratio.
 
-Targets (issue 5): the switching study in <= 5 s on the project's 2-core machine, with a
-goal of <= 1 s so that the whole study can sit behind a slider.
+Targets (issue 10), quiet 2-core machine: the switching study warm in <= 1 s (goal
+0.4 s), an MPC re-solve <= 0.5 ms median. The time of the plant's steps is printed as a
+load gauge: on a quiet machine they take about 0.14 s, and the ratio of the MPC's time to
+theirs does not depend on the load.
 """
 
 from __future__ import annotations
@@ -75,13 +77,15 @@ def main() -> None:
     rest = t_switch - solve.seconds - step.seconds
     print(f"  read-out, policy, bookkeeping {1e3 * rest:7.1f} ms")
     print(f"  decisions                    {len(hist.decisions):8d}")
+    print(f"  certified fallbacks          {hist.fallbacks:8d}")
+    print(f"  ratio MPC solves / plant steps {solve.seconds / step.seconds:6.2f}")
     print("\nreference: the same loop with the actuator fixed at the start position")
     print(f"  total ({n_fixed} MPC solves)      {1e3 * t_fixed:8.1f} ms")
     print(f"  ratio switching / fixed      {t_switch / t_fixed:8.2f}")
     print(f"  per MPC solve: switching {1e3 * solve.seconds / solve.calls:.2f} ms")
-    verdict = "meets" if t_switch <= 5.0 else "MISSES"
-    goal = "meets" if t_switch <= 1.0 else "misses"
-    print(f"\n{verdict} the 5 s target; {goal} the 1 s goal")
+    verdict = "meets" if t_switch <= 1.0 else "MISSES"
+    goal = "meets" if t_switch <= 0.4 else "misses"
+    print(f"\n{verdict} the 1 s target; {goal} the 0.4 s goal (quiet machine)")
     assert fixed.cost > 0 and hist.cost > 0
 
 

@@ -165,7 +165,7 @@ def _err(sol, truth) -> str:
 
 
 def section_compile(model):
-    print(f"2. First compile (CVXPY DPP compilation, canon_backend={CANON_BACKEND!r})")
+    print(f"3. First compile (CVXPY DPP compilation, canon_backend={CANON_BACKEND!r})")
     results = {}
     for formulation in ("sparse", "condensed"):
         row = []
@@ -189,7 +189,7 @@ def section_compile(model):
 
 
 def section_condensed(model, states):
-    print("3. Condensed formulation per QP solver (median over the 250 closed-loop states)")
+    print("4. Condensed formulation per QP solver (median over the 250 closed-loop states)")
     reference = build(model, solver_opts=TIGHT)
     ref = [reference.solve(x, POSITION) for x in states]
     ref_cost = np.array([s.cost for s in ref])
