@@ -76,16 +76,16 @@ class Certificate:
         )  # fmt: skip
 
 
-def certify(H, f, A, lo, hi, z, lam, cost) -> Certificate:
+def certify(H, f, A, lo, hi, z, lam, cost, Hz=None) -> Certificate:
     """KKT residuals of ``z``, ``lam`` for the QP with simple bounds on every variable.
 
     ``lo``, ``hi`` hold the variable bounds first, then the bounds of the rows of ``A``;
-    ``lam`` the multipliers in the same order.
+    ``lam`` the multipliers in the same order; ``Hz`` is :math:`Hz` if already computed.
     """
     nz = z.size
     if not (np.isfinite(z).all() and np.isfinite(lam).all() and np.isfinite(cost)):
         return Certificate(np.inf, np.inf, np.inf)
-    Hz = H @ z
+    Hz = H @ z if Hz is None else Hz
     At_lam = lam[:nz] + A.T @ lam[nz:]
     grad = Hz + f + At_lam
     scale = 1.0 + max(np.abs(Hz).max(), np.abs(f).max(), np.abs(At_lam).max())

@@ -271,8 +271,9 @@ class MMPCProblem:
             return _Result(cp.INFEASIBLE, solver_time=solver_time)
         if flag not in DAQP_OPTIMAL:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
-        cost = float(0.5 * z @ data.H @ z + f @ z + const)
-        if not certify(data.H, f, data.A, lo, hi, z, lam, cost).ok:
+        Hz = data.H @ z
+        cost = float(0.5 * (z @ Hz) + f @ z + const)
+        if not certify(data.H, f, data.A, lo, hi, z, lam, cost, Hz).ok:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
         N = self.horizon
         c = z[:N]
