@@ -21,7 +21,7 @@ The modules, in reading order: this one (the constructor and its checks),
 fast path and its KKT certificate), :mod:`~workbench.mmpc_problem` (parameters, solving,
 the certified fallback) and :mod:`~workbench.mmpc_solution`.
 
-Readings of the paper used here (see ``DESIGN.md``, readings 6–8):
+Readings of the paper used here:
 
 * **Dual-mode horizon.** (25) is an infinite sum with :math:`u = 0` after :math:`N` steps.
   The unstable modes must then be zero at :math:`N` (29f) and the stable modes carry their
@@ -159,7 +159,7 @@ def build_mmpc(
     Here :math:`\tilde A = \operatorname{diag}(a_n)`, :math:`a_n = e^{\lambda_n h}`, and
     :math:`\tilde B(q)` are the exact ZOH model of :mod:`workbench.galerkin`;
     :math:`S_n = \phi_n(\zeta_c)` is the point functional at the constraint point; by
-    Parseval :math:`\sum_n x_{n,i}^2 = \|x(\cdot, t_i)\|_{L^2}^2` (DESIGN reading 6).
+    Parseval :math:`\sum_n x_{n,i}^2 = \|x(\cdot, t_i)\|_{L^2}^2`.
 
     * ``cost_modes="all"`` (**the default**): :math:`\mathcal{I}` is every mode, and the
       stable modes carry the exact tail of their cost with :math:`u = 0` after the
