@@ -395,7 +395,7 @@ def test_fast_path_solves_the_same_problem(model, x_sin, case):
     c = sla.solve_triangular(qp.T, fast.u - qp.t, lower=True)  # u = U_x x0 + T c
     z = np.concatenate([c, fast.slack])
     np.testing.assert_allclose(qp.u_of(z), fast.u, atol=1e-12 * np.abs(fast.u).max())
-    assert qp.cost(z) == pytest.approx(fast.cost, rel=1e-10)
+    assert qp.cost(z) == pytest.approx(fast.cost, rel=1e-12)
 
 
 @pytest.mark.usefixtures("direct_solvers")
