@@ -181,8 +181,10 @@ def test_switching_beats_never_moving_and_the_summary_explains_the_best_fixed(st
         assert run["max_abs_input"] <= 9.0 + 1e-7
     best = min(r.cost for r in result.fixed.values())
     if result.switching.cost >= best:
-        assert "not below the best fixed position" in summary["verdict"]
-        assert "greedy" in summary["verdict"]
+        # The cheaper fixed run starts elsewhere: the summary must say so, not blame the
+        # policy's one-horizon scoring (its predictions match the closed loop).
+        assert "compares two start positions" in summary["verdict"]
+        assert "Predicted against closed-loop costs" in summary["verdict"]
 
 
 def test_weight_sweep_agrees_with_rerunning_the_policy(study_summary):

@@ -277,17 +277,10 @@ def test_the_issue_s_silent_acceptances_are_refused(field, value):
         dataclasses.replace(wb.paper_scenario(), **{field: value})
 
 
-# -- MPC (validation in workbench/mmpc.py; written against its documented contract) --
-#: build_mmpc and MMPCProblem.solve validate in workbench/mmpc.py (another branch): on this
-#: branch alone `constraint_point=[]`, `x0=0j` or `x0=["a", ...]` still escape as numpy
-#: errors. Remove the marker once the MPC validation is merged.
-NEEDS_MMPC_VALIDATION = pytest.mark.xfail(
-    reason="needs the MPC validation of workbench/mmpc.py", strict=False
-)
+# -- MPC (validation in workbench/mmpc_checks.py; against its documented contract) --
 MPC_ARGS = ["horizon", "Q", "R", "u_bounds", "x_bounds", "constraint_point", "slack_weight"]
 
 
-@NEEDS_MMPC_VALIDATION
 @settings(max_examples=60, deadline=None)
 @given(argument=st.sampled_from(MPC_ARGS), value=junk)
 def test_build_mmpc(argument, value):
@@ -313,7 +306,6 @@ def test_build_mmpc(argument, value):
 MPC = wb.build_mmpc(MODEL, 5, 1.0, 0.01, (-9.0, 9.0), (-1.0, 2.0), 0.41)
 
 
-@NEEDS_MMPC_VALIDATION
 @settings(max_examples=60, deadline=None)
 @given(argument=st.sampled_from(["x0", "positions", "u_prev"]), value=arrays)
 def test_mpc_solve(argument, value):

@@ -39,6 +39,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from . import _validate as check
+from ._threads import blas_threads
 from .errors import SolveError
 
 #: A schedule maps (step i, modal state x, previous input) to the actuator positions
@@ -83,6 +84,10 @@ class History:
         output feedback, equal to ``modes`` under full-state feedback.
     measurements : ndarray, shape (m, T+1)
         The sensor readings :math:`y(i)` (m = 0 under full-state feedback).
+    fallbacks : int
+        MPC solves of the run (the policy's candidates included) whose first answer was
+        not certified optimal and that the certified solve decided instead
+        (:attr:`~workbench.mmpc.MMPCProblem.fallbacks`).
     """
 
     t: np.ndarray
@@ -99,6 +104,7 @@ class History:
     decisions: tuple = field(default=())
     estimate: np.ndarray | None = None
     measurements: np.ndarray | None = None
+    fallbacks: int = 0
 
     @property
     def max_abs_input(self) -> float:
@@ -158,8 +164,19 @@ def closed_loop(
     if zeta_c is None:
         raise ValueError("mpc must have a constraint_point: the loop records x(zeta_c)")
     n_grid = check.integer_at_least("n_grid", n_grid, 2)
+    # BLAS limited to one thread around the loop's small dense work (see _threads).
+    with blas_threads():
+        return _run(
+            mpc, plant, x0_profile, T, schedule, progress, decisions, n_grid, fast, feedback
+        )
+
+
+def _run(mpc, plant, x0_profile, T, schedule, progress, decisions, n_grid, fast, feedback):
+    """The loop of :func:`closed_loop`, on arguments it has checked."""
+    model, zeta_c = mpc.model, mpc.constraint_point
     Q, R = mpc.Q, mpc.R
     n = model.n_modes
+    fallbacks_before = getattr(mpc, "fallbacks", 0)
 
     modes = np.empty((n, T + 1))
     estimate = np.empty((n, T + 1))
@@ -227,6 +244,7 @@ def closed_loop(
         decisions=decisions() if decisions is not None else (),
         estimate=estimate,
         measurements=measurements,
+        fallbacks=int(getattr(mpc, "fallbacks", 0) - fallbacks_before),
     )
 
 
