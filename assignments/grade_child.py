@@ -1,0 +1,160 @@
+"""The child process of ``grade.py``: one grading step of one submission, sandboxed.
+
+    python grade_child.py SPEC_JSON
+
+``SPEC_JSON`` (written by the grader into the child's private folder) names the task,
+the sandbox mode, the limits and the file descriptor of a pipe for the result. The
+child builds its sandbox (:mod:`sandbox`) before it reads anything a submission wrote,
+then does one of
+
+``grade``
+    run the submission notebook with otter's grader (``otter.execute.grade_notebook``:
+    a fresh Jupyter kernel executes the notebook, then every public and hidden test),
+    and, in a cell appended to the notebook, export the variables the tests take as
+    arguments (one ``dill`` file each) for the re-check;
+``recheck``
+    in a fresh interpreter that never runs the notebook, load those exported variables
+    and run pristine copies of the tests against them.
+
+The result is one JSON object written to the pipe, which no process the submission
+starts inherits. The grader validates it and never unpickles anything.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import sandbox  # noqa: E402  (this folder, on the path just above)
+
+EXPORT_CELL = """\
+def __export_for_recheck(names, folder):
+    import os
+    import dill
+    os.makedirs(folder, exist_ok=True)
+    g = globals()
+    for name in names:
+        if name in g:
+            try:
+                with open(os.path.join(folder, name + ".pkl"), "wb") as fh:
+                    dill.dump(g[name], fh, recurse=True)
+            except Exception as exc:
+                print("could not export", name, exc)
+__export_for_recheck({names!r}, {folder!r})
+del __export_for_recheck
+"""
+
+
+def _scores_of(test_files) -> dict:
+    """``{question: {"score", "possible", "tests": {test: passed}}}`` of otter's test files."""
+    out = {}
+    for tf in test_files:
+        out[tf.name] = {
+            "score": float(tf.score),
+            "possible": float(tf.possible),
+            "tests": {r.test_case.name: bool(r.passed) for r in tf.test_case_results},
+        }
+    return out
+
+
+def grade(spec: dict, here: Path) -> dict:
+    import warnings
+
+    import nbformat
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from otter.execute import grade_notebook
+
+    submission = here / "submission"
+    nb_path = submission / spec["notebook"]
+    nb = nbformat.read(nb_path, as_version=4)
+    got = nb.metadata.get("otter", {}).get("assignment_name")
+    if spec.get("assignment") and got != spec["assignment"]:
+        return {"error": f"not a notebook of assignment {spec['assignment']!r} (it says {got!r})"}
+    cell = EXPORT_CELL.format(names=spec["export"], folder=str(here / "export"))
+    nb.cells.append(nbformat.v4.new_code_cell(cell))
+    graded = submission / ".graded.ipynb"
+    nbformat.write(nb, graded)
+    os.chdir(submission)
+    tests = sorted(str(p) for p in Path("tests").glob("*.py"))
+    results = grade_notebook(
+        str(graded.name),
+        tests_glob=[f"./{t}" for t in tests],
+        cwd=str(submission),
+        test_dir="./tests",
+        ignore_errors=True,
+        force_python3_kernel=False,
+    )
+    result = {"questions": {}}
+    for name in sorted(results.results):
+        tf = results.results[name]
+        result["questions"].update(_scores_of([tf]))
+    if results.catastrophic_error is not None:
+        result["error"] = f"otter: {results.catastrophic_error!r}"[:500]
+    outputs = json.dumps([c.get("outputs", []) for c in results.notebook.cells])
+    result["memory_error"] = "MemoryError" in outputs
+    result["dead_kernel"] = "DeadKernelError" in outputs
+    return result
+
+
+def recheck(spec: dict, here: Path) -> dict:
+    import warnings
+
+    import dill
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from otter.nbmeta_config import NBMetadataConfig
+        from otter.test_files import create_test_file
+
+    env = {}
+    for path in sorted((here / "export").glob("*.pkl")):
+        try:
+            with path.open("rb") as fh:
+                env[path.stem] = dill.load(fh)
+        except Exception as exc:  # a variable that does not load counts as missing
+            print(f"could not load {path.stem}: {exc!r}", file=sys.stderr)
+    os.chdir(here / "submission")
+    files = []
+    for path in sorted(Path("tests").glob("*.py")):
+        tf = create_test_file(str(path), NBMetadataConfig())
+        tf.run(dict(env))
+        files.append(tf)
+    return {"questions": _scores_of(files)}
+
+
+def main() -> None:
+    spec_path = Path(sys.argv[1])
+    spec = json.loads(spec_path.read_text(encoding="utf-8"))
+    fd = spec["result_fd"]
+    os.set_inheritable(fd, False)  # the kernel and whatever it starts never get the pipe
+    private = spec_path.parent
+    if spec["mode"] == "namespaces":
+        sandbox.enter(str(private), set(spec["readonly"]), tuple(spec["protected"]))
+        here = Path(sandbox.INSIDE)
+    else:
+        here = private / "work"
+    sandbox.not_dumpable()
+    sandbox.limit(spec["memory"], spec["cpu"])
+    os.environ.update(spec["env"])
+    os.environ["HOME"] = str(here / "home")
+    (here / "home").mkdir(exist_ok=True)
+    try:
+        result = (grade if spec["task"] == "grade" else recheck)(spec, here)
+    except MemoryError:
+        result = {"error": "memory"}
+    except BaseException as exc:  # noqa: BLE001  (anything the submission provoked)
+        result = {"error": f"child: {exc!r}"[:500]}
+    with os.fdopen(fd, "w", encoding="utf-8") as out:
+        json.dump(result, out)
+    sys.stdout.flush()
+    os._exit(0)  # now; nothing the submission registered at exit runs
+
+
+if __name__ == "__main__":
+    main()
