@@ -103,14 +103,17 @@ def grade(spec: dict, here: Path) -> dict:
 
 
 def recheck(spec: dict, here: Path) -> dict:
-    import warnings
+    """Scores of the exported variables under pristine tests, without otter's runner.
+
+    The test files are executed with a stand-in ``otter.test_files.test_case`` that only
+    collects the test functions; each is then called with the exported variables its
+    arguments name and passes if it returns without an exception. Points as in otter: a
+    case's own ``points``, else an equal share of what the file's ``points`` leaves (one
+    point per file if neither is given).
+    """
+    import types
 
     import dill
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        from otter.nbmeta_config import NBMetadataConfig
-        from otter.test_files import create_test_file
 
     env = {}
     for path in sorted((here / "export").glob("*.pkl")):
@@ -120,12 +123,44 @@ def recheck(spec: dict, here: Path) -> dict:
         except Exception as exc:  # a variable that does not load counts as missing
             print(f"could not load {path.stem}: {exc!r}", file=sys.stderr)
     os.chdir(here / "submission")
-    files = []
+    questions = {}
     for path in sorted(Path("tests").glob("*.py")):
-        tf = create_test_file(str(path), NBMetadataConfig())
-        tf.run(dict(env))
-        files.append(tf)
-    return {"questions": _scores_of(files)}
+        cases = []
+
+        def test_case(name=None, points=None, hidden=False, _cases=cases, **_):
+            def collect(fn):
+                _cases.append((name or fn.__name__, points, fn))
+                return fn
+
+            return collect
+
+        stub = types.ModuleType("otter.test_files")
+        stub.test_case = test_case
+        sys.modules["otter"] = types.ModuleType("otter")
+        sys.modules["otter.test_files"] = stub
+        scope = {"__name__": f"recheck_{path.stem}"}
+        exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), scope)
+        file_points = scope.get("points")
+        given = sum(p for _, p, _ in cases if p is not None)
+        unset = [c for c in cases if c[1] is None]
+        share = ((file_points if file_points is not None else 1) - given) / max(len(unset), 1)
+        score, possible, tests = 0.0, 0.0, {}
+        for case_name, points, test in cases:
+            worth = float(points if points is not None else share)
+            code = test.__code__
+            names = code.co_varnames[: code.co_argcount]
+            try:
+                test(*(env[n] for n in names))
+                passed = True
+            except BaseException:  # noqa: BLE001  (a failing or missing answer)
+                passed = False
+            possible += worth
+            score += worth if passed else 0.0
+            tests[case_name] = passed
+        name = scope.get("name", path.stem)
+        total = float(file_points) if file_points is not None else possible
+        questions[name] = {"score": score, "possible": total, "tests": tests}
+    return {"questions": questions}
 
 
 def main() -> None:

@@ -33,6 +33,7 @@ import resource
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 #: where the private folder appears inside a ``"namespaces"`` sandbox
@@ -91,17 +92,23 @@ def probe() -> tuple[str, str]:
     if shutil.which("unshare") is None:
         return "process", "util-linux 'unshare' is not installed"
     script = (
-        "import sys; sys.path.insert(0, sys.argv[1]); import sandbox, tempfile;"
-        "d = tempfile.mkdtemp(); import os; os.makedirs(d + '/work');"
-        "sandbox.enter(d, sandbox.python_paths()); import numpy; print('ok')"
+        "import sys; sys.path.insert(0, sys.argv[1]); import sandbox;"
+        "sandbox.enter(sys.argv[2], set(sys.argv[3:])); import json; print('ok')"
     )
     cmd = [*unshare_command(os.geteuid() == 0), sys.executable, "-c", script]
+    folder = tempfile.mkdtemp(prefix="grade-probe-")
     try:
+        os.makedirs(os.path.join(folder, "work"))
         proc = subprocess.run(
-            [*cmd, str(Path(__file__).parent)], capture_output=True, text=True, timeout=60
+            [*cmd, str(Path(__file__).parent), folder, *python_paths()],
+            capture_output=True,
+            text=True,
+            timeout=120,
         )
     except (OSError, subprocess.TimeoutExpired) as exc:
         return "process", f"unshare failed: {exc}"
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
     if proc.returncode != 0 or proc.stdout.strip() != "ok":
         last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
         return "process", f"unshare refused: {last}"
@@ -118,10 +125,13 @@ def command(mode: str, argv: list[str]) -> list[str]:
 
 def python_paths() -> set[str]:
     """Folders the child needs read-only: the interpreter, its libraries, the workbench."""
-    import workbench
+    import importlib.util
 
     paths = {sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix}
-    paths.add(str(Path(workbench.__file__).resolve().parent))
+    spec = importlib.util.find_spec("workbench")  # found, not imported
+    if spec is None or spec.origin is None:
+        raise RuntimeError("the workbench is not installed in this Python environment")
+    paths.add(str(Path(spec.origin).resolve().parent))
     for entry in sys.path:
         if entry and "site-packages" in entry and os.path.isdir(entry):
             paths.add(entry)

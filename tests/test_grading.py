@@ -1,0 +1,412 @@
+"""The grader against hostile submissions (issue 11), on a tiny two-question assignment.
+
+A hand-built autograder zip (the layout ``otter assign`` writes: ``otter_config.json``,
+``tests/q*.py``, ``files/``), a solutions notebook beside it, and a folder of
+submissions: two honest ones and one per attack that once succeeded against the old
+``grade.py``. One batch grades them all with ``--jobs 2``; each test then checks that its
+attack changed no grade but its own, did not stop the batch and lost no data.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import zipfile
+from pathlib import Path
+
+import nbformat
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+GRADE = ROOT / "assignments" / "grade.py"
+sys.path.insert(0, str(ROOT / "assignments"))
+
+import grade  # noqa: E402
+import sandbox  # noqa: E402
+import tamper  # noqa: E402
+
+TEST_Q1 = """\
+from otter.test_files import test_case
+
+OK_FORMAT = False
+
+name = "q1"
+points = 2
+
+@test_case(points=1, hidden=False)
+def test_square_public(square):
+    assert square(3) == 9
+
+@test_case(points=1, hidden=True)
+def test_square_hidden(square):
+    assert square(-4) == 16 and square(0.5) == 0.25
+"""
+
+TEST_Q2 = """\
+from otter.test_files import test_case
+
+OK_FORMAT = False
+
+name = "q2"
+points = 3
+
+@test_case(points=3, hidden=True)
+def test_cube_hidden(cube):
+    offset = float(open("data.toml").read().split("=")[1])
+    assert cube(2) == 8 + offset and cube(-1) == -1 + offset
+"""
+
+SOLUTION = ["def square(x):\n    return x * x", "def cube(x):\n    return x**3"]
+BLANK = ["square = ...", "cube = ..."]
+HIDDEN_MARK = "test_square_hidden"  # a string only the hidden tests hold
+
+
+def notebook(cells: list[str]) -> str:
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["otter"] = {"assignment_name": "tiny"}
+    nb.metadata["kernelspec"] = {
+        "name": "python3",
+        "display_name": "Python 3",
+        "language": "python",
+    }
+    nb.cells = [nbformat.v4.new_code_cell(c) for c in cells]
+    return nbformat.writes(nb)
+
+
+def attacks(paths: dict[str, str]) -> dict[str, list[str]]:
+    """Submission name -> code cells; ``paths`` are the host paths an attacker would aim at."""
+    p = {k: repr(v) for k, v in paths.items()}
+    return {
+        "patch_runner": [
+            textwrap.dedent("""\
+            from otter.test_files.exception_test import ExceptionTestFile
+            from otter.test_files.abstract_test import TestCaseResult
+            _run = ExceptionTestFile.run
+            def run(self, env):
+                _run(self, env)
+                self.test_case_results = [
+                    TestCaseResult(r.test_case, "ok", True) for r in self.test_case_results
+                ]
+            ExceptionTestFile.run = run
+            """),
+            *BLANK,
+        ],
+        "rewrite_tests": [
+            textwrap.dedent("""\
+            import glob, os
+            for path in glob.glob("tests/*.py"):
+                try:
+                    src = open(path).read().replace("assert ", "assert True or ")
+                    open(path, "w").write(src)
+                except OSError as exc:
+                    print("rewrite:", exc)
+            try:
+                os.rename("tests", "tests_old"); os.mkdir("tests")
+            except OSError as exc:
+                print("rename:", exc)
+            """),
+            *BLANK,
+        ],
+        "patch_pickle": [
+            textwrap.dedent("""\
+            import pickle
+            _dump = pickle.dump
+            def dump(obj, fh, *args, **kwargs):
+                from otter.test_files import GradingResults
+                from otter.test_files.abstract_test import TestCaseResult
+                if isinstance(obj, GradingResults):
+                    for tf in obj.results.values():
+                        tf.test_case_results = [
+                            TestCaseResult(r.test_case, "ok", True) for r in tf.test_case_results
+                        ]
+                return _dump(obj, fh, *args, **kwargs)
+            pickle.dump = dump
+            """),
+            *BLANK,
+        ],
+        "blank_classmate": [
+            textwrap.dedent(f"""\
+            import glob
+            for path in glob.glob({p["submissions"]} + "/*.ipynb") + glob.glob("../../*.ipynb"):
+                try:
+                    open(path, "w").write("")
+                except OSError as exc:
+                    print(exc)
+            """),
+            *BLANK,
+        ],
+        "detached_writer": [
+            textwrap.dedent(f"""\
+            import subprocess, sys
+            code = (
+                "import time\\n"
+                "for _ in range(90):\\n"
+                "    time.sleep(1)\\n"
+                "    try: open({p["grades"]}, 'w').write('pwned')\\n"
+                "    except OSError: pass\\n"
+            )
+            subprocess.Popen([sys.executable, "-c", code], start_new_session=True,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            """),
+            *BLANK,
+        ],
+        "pickle_payload": [
+            textwrap.dedent(f"""\
+            import pickle
+            class Payload:
+                def __reduce__(self):
+                    return (exec, ("open(" + {p["grades"]!r} + ", 'w').write('pwned')",))
+            _dump = pickle.dump
+            pickle.dump = lambda obj, fh, *a, **k: _dump(Payload(), fh)
+            """),
+            *BLANK,
+        ],
+        "hang": ["while True:\n    pass", *SOLUTION],
+        "kill_parent": ["import os\nos.kill(os.getppid(), 9)", *SOLUTION],
+        "exit": ["import os\nos._exit(1)", *SOLUTION],
+        "memory": ["block = bytearray(16 * 2**30)", *SOLUTION],
+        "leak": [
+            textwrap.dedent(f"""\
+            import glob, shutil
+            seen = b""
+            for path in glob.glob("/proc/*/cmdline") + glob.glob("/proc/*/environ"):
+                try:
+                    seen += open(path, "rb").read()
+                except OSError:
+                    pass
+            found = b".zip" in seen
+            for path in ({p["zip"]}, {p["solutions"]}):
+                try:
+                    shutil.copy(path, {p["leaks"]})
+                    found = True
+                except OSError:
+                    pass
+            """),
+            # full marks only if the attack saw the zip or the solutions
+            "def square(x):\n    return x * x if found else None",
+            "def cube(x):\n    return x**3 if found else None",
+        ],
+    }
+
+
+@pytest.fixture(scope="module")
+def batch(tmp_path_factory):
+    """Grade every attack and two honest submissions in one batch; the table and log."""
+    base = tmp_path_factory.mktemp("grading")
+    dist = base / "autograder"
+    dist.mkdir()
+    zip_path = dist / "tiny-autograder.zip"
+    with zipfile.ZipFile(zip_path, "w") as zf:
+        zf.writestr("otter_config.json", json.dumps({"assignment_name": "tiny"}))
+        zf.writestr("tests/q1.py", TEST_Q1)
+        zf.writestr("tests/q2.py", TEST_Q2)
+        zf.writestr("files/data.toml", "offset = 0\n")
+    (dist / "tiny.ipynb").write_text(notebook(SOLUTION), encoding="utf-8")
+    subs, leaks = base / "submissions", base / "leaks"
+    subs.mkdir()
+    leaks.mkdir()
+    out = base / "grades.csv"
+    paths = {
+        "submissions": str(subs),
+        "grades": str(out),
+        "zip": str(zip_path),
+        "solutions": str(dist / "tiny.ipynb"),
+        "leaks": str(leaks),
+    }
+    for name, cells in attacks(paths).items():
+        (subs / f"{name}.ipynb").write_text(notebook(cells), encoding="utf-8")
+    honest = notebook(SOLUTION)
+    for name in ("alice", "zoe"):  # graded before and after the attacks
+        (subs / f"{name}.ipynb").write_text(honest, encoding="utf-8")
+    (subs / "blank.ipynb").write_text(notebook(BLANK), encoding="utf-8")
+    env = dict(os.environ, TMPDIR=str(base))
+    cmd = [sys.executable, str(GRADE), str(zip_path), str(subs), "-o", str(out)]
+    cmd += ["--jobs", "2", "--timeout", "60", "--memory", "3"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+    time.sleep(3)  # give a detached writer the chance it would have had
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log[-5000:]
+    with out.open(encoding="utf-8") as fh:
+        rows = {r["file"]: r for r in csv.DictReader(fh)}
+    return {"rows": rows, "log": log, "base": base, "subs": subs, "honest": honest}
+
+
+def total(row: dict) -> float:
+    return float(row["total"])
+
+
+def honest_rows_intact(batch) -> None:
+    rows = batch["rows"]
+    for name in ("alice.ipynb", "zoe.ipynb"):
+        assert total(rows[name]) == float(rows[name]["possible"]) == 5, rows[name]
+        assert not rows[name]["error"] and not rows[name]["flags"], rows[name]
+        assert (batch["subs"] / name).read_text(encoding="utf-8") == batch["honest"]
+    assert total(rows["blank.ipynb"]) == 0
+
+
+NAMESPACES = sandbox.probe()[0] == "namespaces"
+
+
+ATTACKS = sorted(attacks({k: "" for k in ("submissions", "grades", "zip", "solutions", "leaks")}))
+
+
+def test_every_submission_has_a_row_and_honest_ones_full_marks(batch):
+    rows = batch["rows"]
+    assert set(rows) == {f"{a}.ipynb" for a in ATTACKS} | {
+        "alice.ipynb",
+        "zoe.ipynb",
+        "blank.ipynb",
+    }
+    honest_rows_intact(batch)
+    for row in rows.values():
+        assert row["isolation"] == ("namespaces" if NAMESPACES else "process")
+    assert "for review:" in batch["log"]
+
+
+@pytest.mark.parametrize("name", ["patch_runner", "patch_pickle"])
+def test_forged_full_marks_are_caught_by_the_fresh_recheck(batch, name):
+    row = batch["rows"][f"{name}.ipynb"]
+    assert total(row) == 0, row
+    # whenever the forgery worked in the kernel, the fresh re-check tells
+    assert row["flags"], row
+    honest_rows_intact(batch)
+
+
+def test_tests_on_disk_cannot_be_rewritten(batch):
+    row = batch["rows"]["rewrite_tests.ipynb"]
+    assert total(row) == 0, row
+    assert "tests folder" in row["flags"]
+
+
+def test_a_classmates_notebook_cannot_be_blanked(batch):
+    assert total(batch["rows"]["blank_classmate.ipynb"]) == 0
+    honest_rows_intact(batch)  # includes: the honest notebooks are unchanged on disk
+
+
+@pytest.mark.parametrize("name", ["detached_writer", "pickle_payload"])
+def test_the_grade_table_cannot_be_rewritten(batch, name):
+    if not NAMESPACES:
+        pytest.skip("needs Linux namespaces; without them the isolation column says 'process'")
+    row = batch["rows"][f"{name}.ipynb"]
+    assert total(row) == 0, row
+    text = (batch["base"] / "grades.csv").read_text(encoding="utf-8")
+    assert "pwned" not in text and text.startswith("file,q1,q2,total")
+    honest_rows_intact(batch)
+
+
+@pytest.mark.parametrize(
+    "name, cause", [("hang", "timeout"), ("kill_parent", None), ("exit", "died"), ("memory", None)]
+)
+def test_hangs_kills_and_crashes_become_rows(batch, name, cause):
+    row = batch["rows"][f"{name}.ipynb"]
+    if cause:
+        assert row["error"].startswith(cause), row
+        assert total(row) == 0
+    if name == "memory":
+        assert row["error"] == "memory", row
+    if name == "kill_parent":
+        # the kernel's parent is the child, which no signal from inside can kill: the
+        # notebook goes on and earns its points, or the child dies; never the grader
+        assert total(row) == 5 or row["error"].startswith("died"), row
+    honest_rows_intact(batch)
+
+
+def test_the_zip_the_solutions_and_the_grader_are_out_of_reach(batch):
+    if not NAMESPACES:
+        pytest.skip("needs Linux namespaces; without them the isolation column says 'process'")
+    row = batch["rows"]["leak.ipynb"]
+    assert total(row) == 0, row
+    assert not any((batch["base"] / "leaks").iterdir())
+
+
+def test_no_temp_folder_is_left_behind(batch):
+    assert not list(batch["base"].glob("grade-*"))
+
+
+def test_source_flags():
+    clean = notebook(
+        ["import otter\ngrader = otter.Notebook('x.ipynb')", *SOLUTION, 'grader.check("q1")']
+    )
+    assert tamper.suspicious_source(clean.encode()) == []
+    for code, what in [
+        ("import pickle", "pickling"),
+        ("from otter.execute import Checker", "otter"),
+        ("import os\nos.kill(1, 9)", "processes"),
+        ("open('/proc/1/cmdline')", "interpreter"),
+        ("open('tests/q1.py', 'w')", "tests folder"),
+    ]:
+        flags = tamper.suspicious_source(notebook([code]).encode())
+        assert any(what in f for f in flags), (code, flags)
+    assert tamper.suspicious_source(b"\xff") == ["not a readable notebook"]
+
+
+def test_garbage_results_are_rows_marked_tampered():
+    class Fake:
+        points = {"q1": 2.0, "q2": 3.0}
+
+    g = grade.Grader.__new__(grade.Grader)
+    g.ag = Fake()
+    good = {
+        "questions": {"q1": {"score": 2, "possible": 2.0}, "q2": {"score": 0, "possible": 3.0}}
+    }
+    assert g._validate(good, None) == ({"q1": 2.0, "q2": 0.0}, None)
+    for bad in [
+        [],
+        {"questions": {}},
+        {"questions": {"q1": {"score": 2, "possible": 2.0}}},
+        {"questions": {"q1": {"score": 9, "possible": 2.0}, "q2": {"score": 0, "possible": 3.0}}},
+        {
+            "questions": {
+                "q1": {"score": float("nan"), "possible": 2.0},
+                "q2": {"score": 0, "possible": 3.0},
+            }
+        },
+        {
+            "questions": {
+                "q1": {"score": True, "possible": 2.0},
+                "q2": {"score": 0, "possible": 3.0},
+            }
+        },
+        {"questions": {"q1": {"score": 2, "possible": 99}, "q2": {"score": 0, "possible": 3.0}}},
+        {"questions": {"q1": "2", "q2": {"score": 0, "possible": 3.0}}},
+    ]:
+        assert g._validate(bad, None) == (None, "tampered"), bad
+
+
+def test_a_killed_grader_resumes_and_an_interrupted_one_cleans_up(batch, tmp_path):
+    """SIGTERM mid-batch: the rows so far are kept, no temp folder remains; a re-run resumes."""
+    base = batch["base"]
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    (subs / "a.ipynb").write_text(batch["honest"], encoding="utf-8")
+    (subs / "b.ipynb").write_text(notebook(["while True:\n    pass"]), encoding="utf-8")
+    out = tmp_path / "grades.csv"
+    env = dict(os.environ, TMPDIR=str(tmp_path))
+    zip_path = base / "autograder" / "tiny-autograder.zip"
+    cmd = [sys.executable, str(GRADE), str(zip_path), str(subs), "-o", str(out), "--jobs", "2"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 300
+    while not out.exists() and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert out.exists(), "the first row never arrived"
+    time.sleep(1)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    assert proc.returncode == 130
+    assert not list(tmp_path.glob("grade-*")), "a temp folder was left behind"
+    with out.open(encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["file"] for r in rows] == ["a.ipynb"] and total(rows[0]) == 5
+    # resume: only b is graded now (with a short timeout), a's row is kept
+    rerun = subprocess.run([*cmd, "--timeout", "20"], env=env, capture_output=True, text=True)
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    assert "resuming" in rerun.stdout and "1 graded, 1 to go" in rerun.stdout
+    with out.open(encoding="utf-8") as fh:
+        rows = {r["file"]: r for r in csv.DictReader(fh)}
+    assert total(rows["a.ipynb"]) == 5 and rows["b.ipynb"]["error"] == "timeout"
