@@ -54,6 +54,7 @@ import sandbox  # noqa: E402  (this folder, on the path just above)
 from tamper import suspicious_source  # noqa: E402
 
 CHILD = Path(__file__).resolve().parent / "grade_child.py"
+KERNEL_SITE = Path(__file__).resolve().parent / "kernel_site"  # sitecustomize of children
 MAX_FILE = 64 << 20  # bytes of one notebook, test or exported variable
 MAX_RESULT = 1 << 20  # bytes of a child's JSON result
 FIXED = ("total", "possible", "error", "isolation", "flags")
@@ -77,7 +78,11 @@ class Autograder:
             config = json.loads(zf.read("otter_config.json")) if has_config else {}
         self.assignment = config.get("assignment_name")
         self.tests = {n[6:]: b for n, b in read.items() if re.fullmatch(r"tests/\w+\.py", n)}
-        self.files = {n[6:]: b for n, b in read.items() if re.fullmatch(r"files/[\w.-]+", n)}
+        self.files = {  # the wheel of the containerized route is not needed here
+            n[6:]: b
+            for n, b in read.items()
+            if re.fullmatch(r"files/[\w.-]+", n) and not n.endswith(".whl")
+        }
         if not self.tests:
             raise SystemExit(f"{path} holds no tests/*.py: not an otter autograder zip")
         self.points, names = {}, set()
@@ -133,7 +138,7 @@ class Grader:
     def __init__(self, ag: Autograder, args: argparse.Namespace, temp: Path):
         self.ag, self.args, self.temp = ag, args, temp
         self.mode, self.mode_reason = sandbox.probe()
-        self.readonly = sorted(sandbox.python_paths())
+        self.readonly = sorted(sandbox.python_paths() | {str(KERNEL_SITE)})
         self.children: set[subprocess.Popen] = set()
         self.lock = threading.Lock()
         self.count = 0
@@ -142,6 +147,9 @@ class Grader:
     def env(self) -> dict[str, str]:
         keep = ("PATH", "PYTHONPATH", "LANG", "LC_ALL")
         env = {k: os.environ[k] for k in keep if k in os.environ}
+        env["PYTHONPATH"] = os.pathsep.join(
+            filter(None, [str(KERNEL_SITE), env.get("PYTHONPATH")])
+        )
         env.update(MPLBACKEND="Agg", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
         env.update(MKL_NUM_THREADS="1", PYDEVD_DISABLE_FILE_VALIDATION="1")
         return env

@@ -167,7 +167,6 @@ def attacks(paths: dict[str, str]) -> dict[str, list[str]]:
             """),
             *BLANK,
         ],
-        "hang": ["while True:\n    pass", *SOLUTION],
         "kill_parent": ["import os\nos.kill(os.getppid(), 9)", *SOLUTION],
         "exit": ["import os\nos._exit(1)", *SOLUTION],
         "memory": ["block = bytearray(16 * 2**30)", *SOLUTION],
@@ -227,7 +226,7 @@ def batch(tmp_path_factory):
     (subs / "blank.ipynb").write_text(notebook(BLANK), encoding="utf-8")
     env = dict(os.environ, TMPDIR=str(base))
     cmd = [sys.executable, str(GRADE), str(zip_path), str(subs), "-o", str(out)]
-    cmd += ["--jobs", "2", "--timeout", "60", "--memory", "3"]
+    cmd += ["--jobs", "2", "--memory", "3"]  # the hang is in the resume test below
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     time.sleep(3)  # give a detached writer the chance it would have had
     log = proc.stdout + proc.stderr
@@ -301,7 +300,7 @@ def test_the_grade_table_cannot_be_rewritten(batch, name):
 
 
 @pytest.mark.parametrize(
-    "name, cause", [("hang", "timeout"), ("kill_parent", None), ("exit", "died"), ("memory", None)]
+    "name, cause", [("kill_parent", None), ("exit", "died"), ("memory", None)]
 )
 def test_hangs_kills_and_crashes_become_rows(batch, name, cause):
     row = batch["rows"][f"{name}.ipynb"]
@@ -379,8 +378,11 @@ def test_garbage_results_are_rows_marked_tampered():
         assert g._validate(bad, None) == (None, "tampered"), bad
 
 
-def test_a_killed_grader_resumes_and_an_interrupted_one_cleans_up(batch, tmp_path):
-    """SIGTERM mid-batch: the rows so far are kept, no temp folder remains; a re-run resumes."""
+def test_a_hang_times_out_and_a_killed_grader_resumes_and_cleans_up(batch, tmp_path):
+    """SIGTERM mid-batch: the rows so far are kept, no temp folder remains; a re-run resumes.
+
+    The second submission hangs (``while True: pass``): the re-run's ``--timeout`` ends it.
+    """
     base = batch["base"]
     subs = tmp_path / "subs"
     subs.mkdir()
