@@ -1,0 +1,105 @@
+"""Build the student and autograder versions of an assignment, with the workbench inside.
+
+    python assignments/build.py a_dmoc dist/a_dmoc
+
+1. builds the workbench wheel from this checkout (``pip wheel --no-deps``) into the
+   assignment's folder, where the master's ``files:`` list picks it up;
+2. writes the assignment's ``requirements.txt``: the workbench's runtime dependencies
+   pinned to the versions of this Python environment (the one the tests pass in), and
+   the wheel at the path where Docker and Gradescope unpack the zip
+   (``/autograder/source/files/``);
+3. runs ``otter assign`` on the master, which writes ``DIST/student`` and
+   ``DIST/autograder`` and grades the solutions (it fails unless they score full marks).
+
+The zip's ``environment.yml`` then holds otter-grader, the pins and the wheel, so
+``otter grade`` (Docker) and Gradescope can build a grading image without this
+repository. The wheel and ``requirements.txt`` are build products (not committed).
+Students get the wheel and ``student-requirements.txt`` (the same pins, the wheel beside
+it) in their folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata as md
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ASSIGNMENTS = ROOT / "assignments"
+CONTAINER_FILES = "/autograder/source/files"  # where otter's image puts the zip's files/
+
+#: assignment folder -> master notebook
+MASTERS = {"a_dmoc": "dmoc.ipynb", "b_modal": "modal.ipynb", "c_mpc": "mpc.ipynb"}
+
+
+def build_wheel(dest: Path) -> Path:
+    """The workbench wheel of this checkout, in ``dest`` (any older one is replaced)."""
+    for old in dest.glob("workbench-*.whl"):
+        old.unlink()
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", tmp, str(ROOT)]
+        subprocess.run(cmd, check=True)
+        (wheel,) = Path(tmp).glob("workbench-*.whl")
+        target = dest / wheel.name
+        shutil.copyfile(wheel, target)
+    return target
+
+
+def pinned_dependencies() -> list[str]:
+    """The workbench's runtime requirements, ``name==version`` as installed here."""
+    pins = []
+    for req in md.requires("workbench") or []:
+        if "extra ==" in req:
+            continue  # test-only
+        name = re.match(r"[A-Za-z0-9_.-]+", req).group(0)
+        pins.append(f"{name}=={md.version(name)}")
+    return sorted(pins, key=str.lower)
+
+
+def write_requirements(folder: Path, wheel: Path) -> None:
+    pins = "\n".join(pinned_dependencies())
+    head = "# Written by assignments/build.py: the workbench and its pinned dependencies.\n"
+    (folder / "requirements.txt").write_text(
+        f"{head}{pins}\n{CONTAINER_FILES}/{wheel.name}\n", encoding="utf-8"
+    )
+    (folder / "student-requirements.txt").write_text(
+        f"{head}# In the assignment folder: pip install -r student-requirements.txt\n"
+        f"{pins}\n./{wheel.name}\notter-grader=={md.version('otter-grader')}\n",
+        encoding="utf-8",
+    )
+
+
+def build(folder: str, dist: Path, wheel: Path | None = None) -> None:
+    """Build one assignment into ``dist``; ``wheel``: a workbench wheel built already."""
+    if folder not in MASTERS:
+        raise SystemExit(f"unknown assignment {folder!r}; choose one of {sorted(MASTERS)}")
+    here = ASSIGNMENTS / folder
+    if wheel is None:
+        wheel = build_wheel(here)
+    elif wheel.parent != here:
+        for old in here.glob("workbench-*.whl"):
+            old.unlink()
+        shutil.copyfile(wheel, here / wheel.name)
+    write_requirements(here, wheel)
+    env = dict(os.environ, MPLBACKEND="Agg")
+    cmd = [sys.executable, "-m", "otter", "assign", str(here / MASTERS[folder]), str(dist)]
+    subprocess.run(cmd, check=True, env=env)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", help="the assignment folder under assignments/, e.g. a_dmoc")
+    parser.add_argument("dist", type=Path, help="where otter assign writes the versions")
+    args = parser.parse_args(argv)
+    build(args.folder, args.dist)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
