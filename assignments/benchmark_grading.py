@@ -3,16 +3,19 @@
     python assignments/benchmark_grading.py [--copies 20] [--assignments a_dmoc b_modal c_mpc]
 
 For each assignment this builds the versions (``build.py``), grades ``--copies`` copies
-of the solutions notebook with ``--jobs 1`` and then with ``--jobs 2``, and prints the
-submissions per minute of each run and their ratio (the speed-up of the second job,
-measured in the same process so that it stays meaningful on a loaded machine). One
-measurement each: on a shared machine the absolute rates are noisy.
+of the solutions notebook with ``--jobs 1`` and then with ``--jobs 2``, and, as the
+reference, with the old serial loop of ``otter.api.grade_submission`` (no sandbox, no
+re-check; what ``grade.py`` did before issue 11). It prints the submissions per minute
+of each run, the CPU seconds per submission (all processes), and the ratios to the
+reference measured in the same process, which stay meaningful on a loaded machine.
+One measurement each: on a shared machine the absolute rates are noisy.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -24,15 +27,25 @@ sys.path.insert(0, str(HERE))
 
 import build  # noqa: E402
 
+REFERENCE = """
+import sys, warnings
+from pathlib import Path
+warnings.simplefilter("ignore")
+from otter.api import grade_submission
+for nb in sorted(Path(sys.argv[2]).glob("*.ipynb")):
+    grade_submission(str(nb), sys.argv[1], quiet=True)
+"""
 
-def rate(zip_path: Path, folder: Path, jobs: int, out: Path) -> float:
-    """Submissions per minute of one ``grade.py`` run over ``folder``."""
-    out.unlink(missing_ok=True)
-    n = len(list(folder.glob("*.ipynb")))
-    cmd = [sys.executable, str(HERE / "grade.py"), str(zip_path), str(folder), "-o", str(out)]
+
+def rate(cmd: list[str], n: int) -> tuple[float, float]:
+    """(submissions per minute, CPU seconds per submission) of one command."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.monotonic()
-    subprocess.run([*cmd, "--jobs", str(jobs)], check=True, stdout=subprocess.DEVNULL)
-    return n / ((time.monotonic() - start) / 60)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.monotonic() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return n / (wall / 60), cpu / n
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         wheel = build.build_wheel(tmp)
-        print("assignment  per-min(jobs=1)  per-min(jobs=2)  ratio  s/submission(jobs=1)")
+        print("assignment  run        per-min  CPU-s/sub  rate/reference")
         for folder in args.assignments:
             dist = tmp / folder
             build.build(folder, dist, wheel)
@@ -54,9 +67,16 @@ def main(argv: list[str] | None = None) -> int:
             subs.mkdir()
             for i in range(args.copies):
                 (subs / f"s{i:03d}.ipynb").write_bytes(solved.read_bytes())
-            one = rate(zip_path, subs, 1, tmp / "g1.csv")
-            two = rate(zip_path, subs, 2, tmp / "g2.csv")
-            print(f"{folder:10}  {one:15.2f}  {two:15.2f}  {two / one:5.2f}  {60 / one:8.1f}")
+            n = args.copies
+            ref = rate([sys.executable, "-c", REFERENCE, str(zip_path), str(subs)], n)
+            runs = {"reference": ref}
+            for jobs in (1, 2):
+                out = tmp / f"grades-{folder}-{jobs}.csv"
+                cmd = [sys.executable, str(HERE / "grade.py"), str(zip_path), str(subs)]
+                runs[f"jobs={jobs}"] = rate([*cmd, "-o", str(out), "--jobs", str(jobs)], n)
+            for name, (per_min, cpu) in runs.items():
+                ratio = per_min / ref[0]
+                print(f"{folder:10}  {name:9}  {per_min:7.2f}  {cpu:9.1f}  {ratio:6.2f}")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     return 0
 

@@ -81,7 +81,7 @@ class Autograder:
         self.files = {  # the wheel of the containerized route is not needed here
             n[6:]: b
             for n, b in read.items()
-            if re.fullmatch(r"files/[\w.-]+", n) and not n.endswith(".whl")
+            if re.fullmatch(r"files/\w[\w.-]*", n) and not n.endswith(".whl")
         }
         if not self.tests:
             raise SystemExit(f"{path} holds no tests/*.py: not an otter autograder zip")
@@ -228,6 +228,15 @@ class Grader:
 
     def grade(self, path: Path) -> dict:
         """The grade table row of one submission; never raises for a bad submission."""
+        try:
+            return self._grade(path)
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:  # a fault of the grader's machine (disk full, ...)
+            row = {"file": path.name, "isolation": self.mode, "flags": ""}
+            return self._failed(row, f"grader: {exc!r}"[:300])
+
+    def _grade(self, path: Path) -> dict:
         row = {"file": path.name, "isolation": self.mode, "flags": ""}
         try:
             nb_name, nb_bytes = submission_notebook(path)
