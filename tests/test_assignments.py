@@ -208,7 +208,7 @@ def test_the_autograder_zip_is_self_contained(assigned, tmp_path):
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, env=clean)
     py = venv / "bin" / "python"
     proc = subprocess.run(
-        [str(py), "-m", "pip", "install", "-q", "jupyter_server", *pip],
+        [str(py), "-m", "pip", "install", "-q", "--no-compile", "jupyter_server", *pip],
         env=clean,
         cwd=tmp_path,
         capture_output=True,
@@ -237,5 +237,7 @@ def test_the_autograder_zip_is_self_contained(assigned, tmp_path):
     )
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
     results = json.loads((tmp_path / "out" / "results.json").read_text(encoding="utf-8"))
-    score = sum(t["score"] for t in results["tests"])
-    assert score == MASTERS["a_dmoc"][1], results
+    graded = [t for t in results["tests"] if "max_score" in t]  # one entry per question
+    assert {t["name"] for t in graded} == {"q1", "q2", "q3", "q4"}, results
+    assert sum(t["max_score"] for t in graded) == MASTERS["a_dmoc"][1], results
+    assert sum(t["score"] for t in graded) == MASTERS["a_dmoc"][1], results
