@@ -17,6 +17,7 @@ from .mmpc import MMPCProblem, MMPCSolution, build_mmpc
 from .plant import FiniteElementPlant, ModalPlant, PlantRun
 from .policy import simulate
 from .scenario import Scenario, load_scenario, paper_scenario
+from .sweep import sweep
 
 __all__ = [
     "Arm",
@@ -39,6 +40,7 @@ __all__ = [
     "modal_model",
     "paper_scenario",
     "simulate",
+    "sweep",
 ]
 
 __version__ = "0.1.0"

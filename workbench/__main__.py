@@ -65,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
             metavar=type(default).__name__.upper(),
             help=f"{FIELD_HELP[f.name]} (paper: {shown})",
         )
+    from . import sweep_cli  # python -m workbench sweep: parameter sweeps on Dask
+
+    sweep_cli.add_parser(sub)
     return parser
 
 
@@ -112,6 +115,10 @@ def reproduce(sc: Scenario, out: Path, steps: int, progress: bool = True) -> lis
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command == "sweep":
+        from . import sweep_cli
+
+        return sweep_cli.main(args)
     try:
         sc = scenario_from_args(args)
     except ValueError as err:
