@@ -249,6 +249,13 @@ def test_cli_grid_values():
     name, values = sweep_cli().parse_grid_option("transfer_weight=1e-6:1e-4:3:log")
     assert name == "transfer_weight"
     np.testing.assert_allclose(values, [1e-6, 1e-5, 1e-4], rtol=1e-14)
+    assert sweep_cli().parse_grid_option("transfer_weight=1e-7:1e-3:5:log")[1] == [
+        1e-7,
+        1e-6,
+        1e-5,
+        1e-4,
+        1e-3,
+    ]  # exactly the values typed by hand
     assert sweep_cli().parse_grid_option("horizon=10:30:3") == ("horizon", [10, 20, 30])
     assert sweep_cli().parse_grid_option("u_bounds=-9/9,-5/5") == (
         "u_bounds",
@@ -389,3 +396,16 @@ def test_the_default_local_cluster_gives_the_same_numbers(local_rows):
     )
     expected = local_rows.set_index("key").loc[df["key"]].reset_index()
     _same_numbers(df, expected)
+
+
+def test_the_row_store_folds_its_files_into_one_every_so_often(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep_mod, "CONSOLIDATE_EVERY", 2)
+    store = sweep_mod.RowStore(tmp_path / "rows")
+    rows = [{**sweep_worker.empty_result(), "key": f"k{i}", "status": "ok"} for i in range(3)]
+    for row in rows:
+        store.save(row)
+    assert (tmp_path / "rows" / sweep_mod.CONSOLIDATED).exists()
+    assert [p.name for p in (tmp_path / "rows").glob("*.json")] == ["k2.json"]
+    assert sorted(store.load()) == ["k0", "k1", "k2"]
+    store.save({**rows[0], "key": "crash", "status": "worker_crash"})
+    assert "crash" not in store.load()  # a crash is computed again next time

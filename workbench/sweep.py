@@ -56,6 +56,9 @@ COUNT_COLUMNS = ("moves", "mpc_solves", "fallbacks", "non_optimal_steps")
 TRANSIENT_STATUSES = ("worker_crash",)
 #: Where a cache folder keeps its consolidated rows.
 CONSOLIDATED = "rows.parquet"
+#: Per-row files are folded into the consolidated file every so many rows, so that a
+#: sweep of 10⁵ rows never leaves more than this many small files (shared filesystems).
+CONSOLIDATE_EVERY = 1000
 
 
 # -- the grid ---------------------------------------------------------------------------
@@ -190,6 +193,7 @@ class RowStore:
         self.folder = Path(folder)
         if self.folder.exists() and not self.folder.is_dir():
             raise ValueError(f"cache: {self.folder} exists and is not a folder")
+        self.pending = 0  # rows saved since the last consolidation
 
     def load(self) -> dict[str, dict]:
         """Every stored row by key (unreadable leftovers are ignored)."""
@@ -218,6 +222,9 @@ class RowStore:
             self.folder / f"{row['key']}.json",
             lambda tmp: Path(tmp).write_text(text, encoding="utf-8"),
         )
+        self.pending += 1
+        if self.pending >= CONSOLIDATE_EVERY:
+            self.consolidate()
 
     def consolidate(self) -> None:
         """Fold the per-row files into ``rows.parquet``, then remove them."""
@@ -231,6 +238,7 @@ class RowStore:
         write_atomic(self.folder / CONSOLIDATED, lambda tmp: table.to_parquet(tmp, index=False))
         for path in files:
             path.unlink(missing_ok=True)
+        self.pending = 0
 
 
 # -- running the tasks --------------------------------------------------------------------

@@ -103,7 +103,9 @@ def parse_grid_option(option: str) -> tuple[str, list]:
             if num < 1:
                 raise ValueError
             space = np.geomspace if len(parts) == 4 else np.linspace
-            values = [float(v) for v in space(start, stop, num)]
+            # 12 significant digits: geomspace(1e-7, 1e-3, 5) gives 1e-06, not
+            # 1.0000000000000002e-06, so a value typed by hand is the same grid point (row key)
+            values = [float(f"{v:.12g}") for v in space(start, stop, num)]
             if isinstance(default, int) and not isinstance(default, bool):
                 if any(v != round(v) for v in values):
                     raise ValueError
