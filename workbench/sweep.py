@@ -37,6 +37,7 @@ import json
 import math
 import os
 import tempfile
+from asyncio import CancelledError
 from collections.abc import Callable, Iterable, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -52,8 +53,9 @@ from .sweep_worker import RESULT_COLUMNS, empty_result, run_task
 COLUMNS = ("policy", *RESULT_COLUMNS, "wall_time", "status", "message", "built", "key")
 #: Result columns that count things.
 COUNT_COLUMNS = ("moves", "mpc_solves", "fallbacks", "non_optimal_steps")
-#: A row that is computed again by a later run: the worker died, nothing was learned.
-TRANSIENT_STATUSES = ("worker_crash",)
+#: Rows computed again by a later run: the worker died or the task was cancelled, so
+#: nothing was learned about the scenario.
+TRANSIENT_STATUSES = ("worker_crash", "cancelled")
 #: Where a cache folder keeps its consolidated rows.
 CONSOLIDATED = "rows.parquet"
 #: Per-row files are folded into the consolidated file every so many rows, so that a
@@ -279,7 +281,12 @@ def local_client(workers: int | None = None):
 def _crash_row(err: BaseException) -> dict:
     from distributed import KilledWorker
 
-    status = "worker_crash" if isinstance(err, KilledWorker) else "error"
+    if isinstance(err, KilledWorker):
+        status = "worker_crash"
+    elif isinstance(err, CancelledError):
+        status = "cancelled"
+    else:
+        status = "error"
     row = empty_result()
     row.update(wall_time=math.nan, built="", status=status, message=f"{type(err).__name__}: {err}")
     return row
@@ -319,7 +326,7 @@ def run_tasks(
             for fut in as_completed(futures):
                 try:
                     row = fut.result()
-                except Exception as err:  # KilledWorker, a task that could not be unpickled
+                except (Exception, CancelledError) as err:  # KilledWorker, cancelled, unpicklable
                     row = _crash_row(err)
                 on_row(futures.pop(fut), row)
                 bar.update()
