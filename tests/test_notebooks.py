@@ -35,6 +35,7 @@ EXPECTED = [
     "04_switching_policy.ipynb",
     "05_paper_study.ipynb",
     "06_output_feedback.ipynb",
+    "07_sweeps.ipynb",
 ]
 NOTEBOOKS = [NOTEBOOK_DIR / name for name in EXPECTED]
 #: Per-cell timeout, in seconds. The slowest cell (the paper study, six closed loops of

@@ -9,7 +9,8 @@ One small PNG per notebook, drawn with the same workbench calls the notebook mak
 * ``03_mmpc.png`` — one MMPC plan from sin(πζ), actuator at 0.1;
 * ``04_switching_policy.png`` — Fig. 5, the arm moved by the activation policy (30);
 * ``05_paper_study.png`` — Fig. 3, the state of the PDE in the closed loop;
-* ``06_output_feedback.png`` — the Kalman filter's estimate against the true modes.
+* ``06_output_feedback.png`` — the Kalman filter's estimate against the true modes;
+* ``07_sweeps.png`` — the benefit of moving over transfer weight × arm mass (cached grid).
 
 It takes about half a minute (one 250-sample switching run, one 150-sample one with
 output feedback).
@@ -25,12 +26,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import pandas as pd  # noqa: E402
+
 import workbench as wb  # noqa: E402
 from workbench.plant import open_loop_study  # noqa: E402
 from workbench.plots.galerkin import plot_convergence  # noqa: E402
 from workbench.plots.mmpc import plot_plan  # noqa: E402
 from workbench.plots.observer import plot_estimate  # noqa: E402
 from workbench.plots.study import plot_arm, plot_profile  # noqa: E402
+from workbench.plots.sweep import plot_benefit_map  # noqa: E402
 from workbench.policy import Study, simulate  # noqa: E402
 from workbench.report import fig2_transfer  # noqa: E402
 
@@ -54,6 +58,9 @@ def figures(steps: int = 250) -> dict:
         "04_switching_policy.png": plot_arm(hist, sc.positions),
         "05_paper_study.png": plot_profile(hist),
         "06_output_feedback.png": estimate,
+        "07_sweeps.png": plot_benefit_map(
+            pd.read_parquet(ROOT / "notebooks" / "data" / "07_sweep" / "results.parquet")
+        ),
     }
 
 

@@ -20,6 +20,7 @@ from .observer import Observer, build_observer
 from .plant import FiniteElementPlant, ModalPlant, PlantRun
 from .policy import simulate
 from .scenario import Scenario, load_scenario, paper_scenario
+from .sweep import sweep
 
 __all__ = [
     "Arm",
@@ -44,6 +45,7 @@ __all__ = [
     "modal_model",
     "paper_scenario",
     "simulate",
+    "sweep",
 ]
 
 __version__ = "0.1.0"

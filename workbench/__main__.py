@@ -103,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
             metavar=type(default).__name__.upper(),
             help=f"{FIELD_HELP[f.name]} (default {shown})",
         )
+    from . import sweep_cli  # python -m workbench sweep: parameter sweeps on Dask
+
+    sweep_cli.add_parser(sub)
     return parser
 
 
@@ -270,6 +273,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv = normalize_argv(list(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)
+    if args.command == "sweep":
+        from . import sweep_cli
+
+        return sweep_cli.main(args)
+
     rep = _reproduce_parser(parser)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
