@@ -72,13 +72,22 @@ def test_first_decision_rescored_by_a_second_method(paper):
 
 
 def test_every_decision_chooses_a_feasible_minimum(paper):
-    sc, _, hist = paper
+    sc, study, hist = paper
     assert hist.decisions, "the policy must record its decisions"
+    tab, w = study.table, sc.transfer_weight
     for d in hist.decisions:
-        assert [c.position for c in d.candidates] == list(sc.positions)
         chosen = next(c for c in d.candidates if c.position == d.choice)
         assert chosen.feasible
+        if len(d.candidates) == 1:  # pruned: staying beats every move's transfer cost alone
+            j = tab.index(d.current)
+            assert d.choice == d.current
+            assert chosen.score <= w * min(
+                tab.cost[j, i] for i in range(len(sc.positions)) if i != j
+            )
+            continue
+        assert [c.position for c in d.candidates] == list(sc.positions)
         assert all(chosen.score <= c.score for c in d.candidates)
+    assert len(hist.decisions[0].candidates) == len(sc.positions)  # the first one in full
 
 
 def test_the_plant_follows_the_committed_transfer(paper):

@@ -179,17 +179,17 @@ def test_help_says_where_each_default_comes_from():
     assert "(paper:" not in rep.format_help()
 
 
-def test_the_bounded_policy_runs_exactly_the_policy():
+def test_the_pruned_policy_runs_exactly_the_full_policy():
     """Skipping candidates that cannot win changes no choice and no input.
 
-    Against :func:`workbench.simulate`, the policy (30) that scores every candidate at
-    every decision: 40 samples cover the paper's first move (25 samples in transit) and
+    Against ``prune=False``, the policy (30) that scores every candidate at every
+    decision: 40 samples cover the paper's first move (25 samples in transit) and
     15 decisions at rest after it, where the bound lets the policy skip the moves.
     """
     sc = dataclasses.replace(wb.paper_scenario(), plant_resolution=101)
     study = report.Study(sc)
-    plain = wb.simulate(sc, 40, "switching", study=study)
-    bounded = report.simulate_switching(study, 40)
+    plain = wb.simulate(sc, 40, "switching", study=study, prune=False)
+    bounded = wb.simulate(sc, 40, "switching", study=study)
     np.testing.assert_allclose(bounded.u, plain.u, rtol=1e-9, atol=1e-12)
     np.testing.assert_array_equal(bounded.position, plain.position)
     assert bounded.cost == pytest.approx(plain.cost, rel=1e-12)

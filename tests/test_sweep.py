@@ -118,9 +118,10 @@ def test_each_row_equals_a_direct_simulate(local_rows):
         assert row.worst_violation == pytest.approx(worst, rel=1e-12, abs=1e-15)
         assert row.final_l2_norm == pytest.approx(h.l2_norm[-1], rel=1e-12, abs=0)
         assert row.moves == sum(d.choice != d.current for d in h.decisions)
-        # one MPC solve per sample; a decision scores every position and its winner's plan
-        # is the sample's solve, so it adds len(positions) - 1
-        extra = len(h.decisions) * (len(sc.positions) - 1)
+        # one MPC solve per sample; a decision scores its candidates (every position, or
+        # only staying when pruned) and its winner's plan is the sample's solve, so it adds
+        # one solve per candidate but one
+        extra = sum(len(d.candidates) - 1 for d in h.decisions)
         assert row.mpc_solves == STEPS + extra
         assert row.fallbacks == getattr(h, "fallbacks", 0)
         assert row.wall_time > 0 and row.message == ""

@@ -131,14 +131,37 @@ class SwitchingPolicy:
     horizon and records its :class:`Decision` objects in :attr:`decisions`. After a
     decision, :attr:`plan` holds the chosen candidate's MPC solution, which is exactly
     the problem the closed loop would solve next.
+
+    With ``prune`` (the default) a decision skips the candidates that provably cannot
+    win. Every term of a score is nonnegative (the MPC's cost is a sum of squares plus a
+    nonnegative slack penalty; an infeasible candidate scores :math:`+\\infty`), so a
+    move :math:`p_j \to p_i` scores at least :math:`w J_{dmoc}(p_j \to p_i)`, and the
+    arm moves only if a move scores strictly less than staying. So when
+
+    .. math::
+
+        J_{mmpc}(p_j) + w J_{dmoc}(p_j \to p_j) \\le w \\min_{i \ne j} J_{dmoc}(p_j \to p_i),
+
+    the decision is "stay" whatever the moves' MPC costs are, and they are not solved;
+    the :class:`Decision` then records the staying candidate only. Choices, plans and
+    the whole run are those of the full scoring (``prune=False``; ``tests/test_report.py``
+    checks it). The first decision is always scored in full, since the summary
+    re-scores it for other weights. Once the state has decayed, every decision is of
+    this kind, and a switching run costs little more than a fixed one.
     """
 
     def __init__(
-        self, scenario: Scenario, mpc: MMPCProblem, table: TransferTable, fast: bool = False
+        self,
+        scenario: Scenario,
+        mpc: MMPCProblem,
+        table: TransferTable,
+        fast: bool = False,
+        prune: bool = True,
     ) -> None:
         self.scenario = scenario
         self.mpc = mpc
         self.fast = fast
+        self.prune = bool(prune)
         self.table = table
         self.position = scenario.start_position
         self.decisions: list[Decision] = []
@@ -180,10 +203,18 @@ class SwitchingPolicy:
     def _decide(self, step: int, x: np.ndarray, u_prev: float) -> None:
         tab, w = self.table, self.scenario.transfer_weight
         j = tab.index(self.position)
+        stay = None  # the staying candidate's plan, once solved
+        if self.prune and self.decisions:
+            stay = self.mpc.solve(x, self._stay(), u_prev=u_prev, fast=self.fast)
+            if self._stay_is_certain(step, stay, j):
+                return
         candidates, plans = [], []
         for i, p in enumerate(tab.positions):
-            path = self._stay() if i == j else self._path(tab.trajectory[j][i])
-            sol = self.mpc.solve(x, path, u_prev=u_prev, fast=self.fast)
+            if i == j and stay is not None:
+                sol = stay
+            else:
+                path = self._stay() if i == j else self._path(tab.trajectory[j][i])
+                sol = self.mpc.solve(x, path, u_prev=u_prev, fast=self.fast)
             dmoc = float(tab.cost[j, i])
             score = sol.cost + w * dmoc if sol.ok else np.inf
             candidates.append(Candidate(p, float(sol.cost), dmoc, float(score), sol.status))
@@ -202,6 +233,25 @@ class SwitchingPolicy:
         if best != j:
             self._route, self._route_step = tab.trajectory[j][best], 0
             self._target = choice
+
+    def _stay_is_certain(self, step: int, sol, j: int) -> bool:
+        """Record a "stay" decision if no move can beat staying (see the class docstring).
+
+        ``sol`` is the MPC plan of staying at position ``j``.
+        """
+        tab, w = self.table, self.scenario.transfer_weight
+        moves = [tab.cost[j, i] for i in range(len(tab.positions)) if i != j]
+        if not moves:
+            return False
+        stay = sol.cost + w * tab.cost[j, j]
+        if not (sol.ok and stay <= w * min(moves)):
+            return False
+        c = Candidate(self.position, float(sol.cost), float(tab.cost[j, j]), stay, sol.status)
+        self.decisions.append(
+            Decision(step, step * self.scenario.dt, self.position, (c,), self.position)
+        )
+        self.plan = sol
+        return True
 
 
 @dataclass(frozen=True)
@@ -280,6 +330,7 @@ def simulate(
     position: float | None = None,
     progress: bool = False,
     study: Study | None = None,
+    prune: bool = True,
 ) -> History:
     """Run the paper's closed loop for ``steps`` samples.
 
@@ -299,6 +350,9 @@ def simulate(
         Show a progress bar.
     study : Study, optional
         Pre-built objects for this scenario, re-used across calls (the sliders do this).
+    prune : bool
+        For ``policy="switching"``: skip the candidates that provably cannot win
+        (:class:`SwitchingPolicy`); the run is the same either way.
 
     With ``scenario.sensors`` the loop runs output feedback
     (:mod:`workbench.output_feedback`): the plant is read at the sensors, the MPC gets
@@ -333,7 +387,7 @@ def simulate(
         )
     if position is not None:
         raise ValueError("position is only used with policy='fixed'")
-    schedule = SwitchingPolicy(scenario, study.mpc, table, fast=study.fast)
+    schedule = SwitchingPolicy(scenario, study.mpc, table, fast=study.fast, prune=prune)
     return closed_loop(
         study.mpc,
         plant,

@@ -31,10 +31,10 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from .closed_loop import History, closed_loop
+from .closed_loop import History
 from .dmoc import Arm, build_dmoc, energy, integrate
 from .errors import SolveError
-from .policy import Candidate, Decision, Study, SwitchingPolicy, simulate
+from .policy import Study, simulate
 from .reference.arm import euler, min_energy_transfer
 from .scenario import Scenario
 from .summary_text import explain
@@ -59,64 +59,6 @@ class StudyResult:
     failed: dict[float, str] = field(default_factory=dict)
     #: Output feedback only: the switching runs it is compared with, by name.
     references: dict[str, History] = field(default_factory=dict)
-
-
-class BoundedPolicy(SwitchingPolicy):
-    r"""The policy (30), skipping the candidates that provably cannot win.
-
-    Every term of a candidate's score is nonnegative (the MPC's cost is a sum of squares
-    plus a nonnegative slack penalty; an infeasible candidate scores :math:`+\infty`),
-    so a move :math:`p_j \to p_i` scores at least :math:`w J_{dmoc}(p_j \to p_i)`. The
-    policy keeps the arm still unless a move scores strictly lower than staying. So
-    when staying scores no more than the cheapest move's transfer cost alone,
-
-    .. math::
-
-        J_{mmpc}(p_j) + w J_{dmoc}(p_j \to p_j) \le w \min_{i \ne j} J_{dmoc}(p_j \to p_i),
-
-    the decision is "stay" whatever the other candidates' MPC costs are, and they are
-    not solved. The choice, the applied plan and therefore the whole run are those of
-    :class:`~workbench.policy.SwitchingPolicy` (``tests/test_report.py`` checks it); the
-    record of such a decision holds the staying candidate only. The first decision is
-    always scored in full, since :func:`first_decision_by_weight` re-scores it.
-
-    Once the state has decayed (after the paper's first transfer, within half a time
-    unit), every decision is of this kind: the switching run then costs little more
-    than a fixed one.
-    """
-
-    def _decide(self, step: int, x: np.ndarray, u_prev: float) -> None:
-        tab, w = self.table, self.scenario.transfer_weight
-        j = tab.index(self.position)
-        moves = [tab.cost[j, i] for i in range(len(tab.positions)) if i != j]
-        if self.decisions and moves:
-            sol = self.mpc.solve(x, self._stay(), u_prev=u_prev, fast=self.fast)
-            stay = sol.cost + w * tab.cost[j, j]
-            if sol.ok and stay <= w * min(moves):
-                c = Candidate(
-                    self.position, float(sol.cost), float(tab.cost[j, j]), stay, sol.status
-                )
-                self.decisions.append(
-                    Decision(step, step * self.scenario.dt, self.position, (c,), self.position)
-                )
-                self.plan = sol
-                return
-        super()._decide(step, x, u_prev)
-
-
-def simulate_switching(study: Study, steps: int) -> History:
-    """The switching closed loop of ``study.scenario`` with :class:`BoundedPolicy`."""
-    sc = study.scenario
-    policy = BoundedPolicy(sc, study.mpc, study.table, fast=study.fast)
-    return closed_loop(
-        study.mpc,
-        study.plant,
-        sc.initial_condition,
-        steps,
-        policy,
-        decisions=lambda: tuple(policy.decisions),
-        fast=study.fast,
-    )
 
 
 def _study_at(base: Study, start: float) -> Study:
@@ -150,11 +92,11 @@ def run_study(
     for run in bar:
         if run == "switching":
             bar.set_postfix_str(f"switching from {p0:g}")
-            switching = simulate_switching(study, steps)
+            switching = simulate(scenario, steps, "switching", study=study)
         elif isinstance(run, tuple):
             bar.set_postfix_str(f"switching from {run[1]:g}")
             s = _study_at(study, run[1])
-            from_start[run[1]] = simulate_switching(s, steps)
+            from_start[run[1]] = simulate(s.scenario, steps, "switching", study=s)
         elif not scenario.sensors:
             bar.set_postfix_str(f"fixed at {run:g}")
             fixed[run] = simulate(scenario, steps, "fixed", position=run, study=study)
