@@ -1,11 +1,17 @@
-"""Set-up and task runner: the two README commands go through this file.
+"""Set-up and task runner: the README commands go through this file.
 
     python3 tasks.py reproduce [--out DIR]   # the main job: reproduce the paper's figures
+    python3 tasks.py notebooks               # install Jupyter to open the notebooks
+    python3 tasks.py site [--out DIR]        # the course site: every notebook as a page
     python3 tasks.py test [pytest args]      # lint, format check and the whole test suite
 
 On first use it creates the project's own virtual environment in ``.venv`` and installs
-the package with its test extra. It re-installs when ``pyproject.toml`` changes. Only
-Python >= 3.11 and pip are needed.
+what the task needs, no more: ``reproduce`` the runtime dependencies, ``notebooks`` and
+``site`` the ``notebooks`` extra as well (Jupyter, ipywidgets, Voilà, MathJax), ``test``
+the ``test`` extra (the notebooks extra plus pytest, ruff, Playwright, otter-grader). Each
+level is remembered by its own stamp, so a task never re-installs what a larger one
+already did; all are refreshed when ``pyproject.toml`` changes. Only Python >= 3.11 and
+pip are needed.
 """
 
 from __future__ import annotations
@@ -14,13 +20,46 @@ import hashlib
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PY = BIN / ("python.exe" if os.name == "nt" else "python")
-STAMP = VENV / ".workbench-installed"
+
+#: What each task installs, smallest first; each level includes the ones before it.
+LEVELS = ("runtime", "notebooks", "test")
+SPEC = {"runtime": ".", "notebooks": ".[notebooks]", "test": ".[test]"}
+NEEDS = {"reproduce": "runtime", "notebooks": "notebooks", "site": "notebooks", "test": "test"}
+#: Rough first-install figures on 2 cores with a warm pip cache: minutes and disk, each
+#: level on top of the one before. Measured with ``benchmarks/times.py --install``.
+INSTALL_COST = {
+    "runtime": ("1", "350 MB"),
+    "notebooks": ("1", "250 MB"),
+    "test": ("1", "500 MB"),
+}
+#: How long each task runs, on 2 cores (``benchmarks/times.py``; the README quotes them).
+RUN_TIME = {
+    "reproduce": "about 20 s",
+    "notebooks": "",
+    "site": "about 3 min (it runs every notebook)",
+    "test": "about 8 min",
+}
+
+#: nbconvert config written into the environment, so that the README's
+#: ``jupyter nbconvert --to html`` makes pages that work offline (workbench/_html.py).
+NBCONVERT_CONFIG = VENV / "etc" / "jupyter" / "jupyter_nbconvert_config.py"
+NBCONVERT_CONFIG_TEXT = """\
+# Written by the workbench's tasks.py: HTML exports made in this environment work
+# offline (slider panels as images, MathJax bundled). See workbench/_html.py.
+try:
+    from workbench._html import configure
+except ImportError:  # workbench or its notebooks extra is missing: plain nbconvert
+    pass
+else:
+    configure(c)  # noqa: F821 - nbconvert's config object
+"""
 
 
 def _run(*cmd: str | os.PathLike) -> None:
@@ -30,28 +69,85 @@ def _run(*cmd: str | os.PathLike) -> None:
         sys.exit(rc)
 
 
-def ensure_venv() -> None:
-    """Create ``.venv`` and install ``.[test]`` unless pyproject.toml is unchanged."""
+def _stamp(level: str) -> Path:
+    return VENV / f".workbench-installed-{level}"
+
+
+def _packages(level: str) -> list[str]:
+    """The requirement names ``level`` adds to the one below it, from pyproject.toml."""
+    import re
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    if level == "runtime":
+        reqs = project["dependencies"]
+    else:
+        reqs = project["optional-dependencies"][level]
+    names = [re.split(r"[\s<>=!~;\[]", r, maxsplit=1)[0] for r in reqs]
+    return [n for n in names if n != "workbench"]
+
+
+def ensure_venv(level: str) -> None:
+    """Create ``.venv`` and install ``level`` unless it (or more) is installed already."""
     if sys.version_info < (3, 11):  # noqa: UP036 - tasks.py may run under an older python3
         sys.exit(f"Python >= 3.11 is required, this is {sys.version.split()[0]}")
     digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
-    if STAMP.exists() and STAMP.read_text().strip() == digest and PY.exists():
-        return
-    if not PY.exists():
-        _run(sys.executable, "-m", "venv", VENV)
-    _run(PY, "-m", "pip", "install", "--quiet", "--upgrade", "pip")
-    _run(PY, "-m", "pip", "install", "--quiet", "-e", ".[test]")
-    STAMP.write_text(digest)
+    have = [
+        lv
+        for lv in LEVELS[LEVELS.index(level) :]
+        if _stamp(lv).exists() and _stamp(lv).read_text().strip() == digest
+    ]
+    if not (have and PY.exists()):
+        below = LEVELS[: LEVELS.index(level) + 1]
+        names = ", ".join(n for lv in below for n in _packages(lv))
+        minutes = sum(int(INSTALL_COST[lv][0]) for lv in below)
+        disk = " + ".join(INSTALL_COST[lv][1] for lv in below)
+        print(
+            f"Installing {SPEC[level]} into .venv ({' + '.join(below)}): {names}.\n"
+            f"First time: roughly {minutes} min and {disk} (less from pip's cache); "
+            "later runs reuse it.",
+            flush=True,
+        )
+        t0 = time.monotonic()
+        if not PY.exists():
+            _run(sys.executable, "-m", "venv", VENV)
+        _run(PY, "-m", "pip", "install", "--quiet", "--upgrade", "pip")
+        _run(PY, "-m", "pip", "install", "--progress-bar", "off", "-e", SPEC[level])
+        for lv in below:
+            _stamp(lv).write_text(digest)
+        print(f"Installed in {time.monotonic() - t0:.0f} s.", flush=True)
+    if level != "runtime":
+        _write_nbconvert_config()
+
+
+def _write_nbconvert_config() -> None:
+    """Write the offline-HTML nbconvert config into .venv, unless the user has their own."""
+    if NBCONVERT_CONFIG.exists():
+        text = NBCONVERT_CONFIG.read_text(encoding="utf-8")
+        if text == NBCONVERT_CONFIG_TEXT or "workbench's tasks.py" not in text:
+            return
+    NBCONVERT_CONFIG.parent.mkdir(parents=True, exist_ok=True)
+    NBCONVERT_CONFIG.write_text(NBCONVERT_CONFIG_TEXT, encoding="utf-8")
 
 
 def main(argv: list[str]) -> None:
-    if not argv or argv[0] not in ("reproduce", "test"):
+    if not argv or argv[0] not in NEEDS:
         sys.exit(__doc__)
-    ensure_venv()
     task, rest = argv[0], argv[1:]
+    ensure_venv(NEEDS[task])
+    if RUN_TIME[task]:
+        print(f"Running {task}: {RUN_TIME[task]} on 2 cores.", flush=True)
     env_py = str(PY)
     if task == "reproduce":
         _run(env_py, "-m", "workbench", "reproduce", *(rest or ["--out", "figures"]))
+    elif task == "notebooks":
+        print(
+            "Jupyter is installed. Open the notebooks with\n"
+            "    .venv/bin/jupyter lab notebooks/\n"
+            "and see the README's 'Opening the notebooks' for Voilà and HTML export."
+        )
+    elif task == "site":
+        _run(env_py, "-m", "workbench.site", *(rest or ["--out", "out/site"]))
     else:
         # Two pytest workers on two cores: keep BLAS single-threaded in each, or
         # oversubscription makes dense expm/solves many times slower on a busy machine.

@@ -1,4 +1,13 @@
-"""A real browser moves a slider of a panel served by Voilà, and the page must follow.
+"""A real browser: the README's HTML export works offline, and a Voilà slider works.
+
+**The HTML export.** The README's ``jupyter nbconvert --to html --execute`` page (run
+once per test run, ``executed_notebooks.py``) opened from ``file://`` in an offline
+Chromium context that aborts every other request (``offline_browser.py``): every figure
+the executed notebook holds must load, the Explore panel's among them, every equation of
+its markdown must be typeset by the bundled MathJax, no output may be blank, and no
+request may try to leave the machine.
+
+**The slider.**
 
 Voilà serves a one-cell app notebook (the MMPC panel of notebook 03) on a free port of
 127.0.0.1; headless Chromium (Debian's ``/usr/bin/chromium``), driven by Playwright,
@@ -28,19 +37,13 @@ import time
 from pathlib import Path
 
 import nbformat
+import offline_browser
 import pytest
+from executed_notebooks import executed, readme_html_page
 
-CHROMIUM = os.environ.get("WORKBENCH_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = offline_browser.CHROMIUM
+CHROMIUM_ARGS = [a for a in offline_browser.CHROMIUM_ARGS if not a.startswith("--host-resolver")]
 KERNEL = "workbench-browser-test"
 SERVER_TIMEOUT = 60  # s, for Voilà to answer
 PAGE_TIMEOUT = 60_000  # ms, for the page to render the executed panel
@@ -189,3 +192,19 @@ def test_moving_a_slider_changes_the_number_and_the_figure(voila_app):
     assert eta_after > float(eta_before) + 0.5  # the click moved η up (to about 3)
     assert float(cost_after) > float(cost_before)  # faster unstable modes cost more
     assert pixels_after != pixels_before
+
+
+def test_readme_html_export_works_offline_in_chromium(tmp_path_factory):
+    page = readme_html_page(tmp_path_factory)
+    (report,) = offline_browser.inspect_pages([page])
+    # What the page must show, counted from the same notebook executed by the tests.
+    nb, _ = executed(ROOT / "notebooks" / f"{page.stem}.ipynb", tmp_path_factory)
+    want = offline_browser.expected(nb)
+
+    assert report["requests"] == [], f"the page asked the network for {report['requests']}"
+    assert report["blank"] == [], f"blank outputs: {report['blank']}"
+    assert want["panels"] >= 1 and want["images"] > want["panels"]
+    assert report["images"] == report["loaded"] == want["images"], (report, want)
+    assert report["math_errors"] == 0, "MathJax reports TeX errors"
+    assert report["raw_tex"] == [], f"TeX left untypeset: {report['raw_tex']}"
+    assert report["math"] == want["math"] > 0, (report["math"], want["math"])
