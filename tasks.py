@@ -32,19 +32,16 @@ PY = BIN / ("python.exe" if os.name == "nt" else "python")
 LEVELS = ("runtime", "notebooks", "test")
 SPEC = {"runtime": ".", "notebooks": ".[notebooks]", "test": ".[test]"}
 NEEDS = {"reproduce": "runtime", "notebooks": "notebooks", "site": "notebooks", "test": "test"}
-#: Rough first-install figures on 2 cores with a warm pip cache: minutes and disk, each
-#: level on top of the one before. Measured with ``benchmarks/times.py --install``.
-INSTALL_COST = {
-    "runtime": ("1", "350 MB"),
-    "notebooks": ("1", "250 MB"),
-    "test": ("1", "500 MB"),
-}
-#: How long each task runs, on 2 cores (``benchmarks/times.py``; the README quotes them).
+#: First-install figures, each level on top of the one before: minutes and megabytes.
+#: Measured by ``benchmarks/times.py --install`` on a busy 2-core machine (load 11-16)
+#: with pip's cache warm; an idle machine is faster, a cold cache slower.
+INSTALL_COST = {"runtime": (3, 570), "notebooks": (2, 260), "test": (2, 340)}
+#: How long each task runs on 2 cores (``benchmarks/times.py``; the README quotes them).
 RUN_TIME = {
-    "reproduce": "about 20 s",
+    "reproduce": "RUN_REPRODUCE",
     "notebooks": "",
-    "site": "about 3 min (it runs every notebook)",
-    "test": "about 8 min",
+    "site": "RUN_SITE (it runs every notebook)",
+    "test": "RUN_TEST",
 }
 
 #: nbconvert config written into the environment, so that the README's
@@ -92,20 +89,22 @@ def ensure_venv(level: str) -> None:
     if sys.version_info < (3, 11):  # noqa: UP036 - tasks.py may run under an older python3
         sys.exit(f"Python >= 3.11 is required, this is {sys.version.split()[0]}")
     digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
-    have = [
+    current = [
         lv
-        for lv in LEVELS[LEVELS.index(level) :]
-        if _stamp(lv).exists() and _stamp(lv).read_text().strip() == digest
+        for lv in LEVELS
+        if PY.exists() and _stamp(lv).exists() and _stamp(lv).read_text().strip() == digest
     ]
-    if not (have and PY.exists()):
-        below = LEVELS[: LEVELS.index(level) + 1]
-        names = ", ".join(n for lv in below for n in _packages(lv))
-        minutes = sum(int(INSTALL_COST[lv][0]) for lv in below)
-        disk = " + ".join(INSTALL_COST[lv][1] for lv in below)
+    top = max((LEVELS.index(lv) for lv in current), default=-1)  # installed and current
+    if top < LEVELS.index(level):
+        adding = LEVELS[top + 1 : LEVELS.index(level) + 1]
+        names = ", ".join(n for lv in adding for n in _packages(lv))
+        minutes = sum(INSTALL_COST[lv][0] for lv in adding)
+        megabytes = sum(INSTALL_COST[lv][1] for lv in adding)
         print(
-            f"Installing {SPEC[level]} into .venv ({' + '.join(below)}): {names}.\n"
-            f"First time: roughly {minutes} min and {disk} (less from pip's cache); "
-            "later runs reuse it.",
+            f"Installing {SPEC[level]} into .venv, adding the {' + '.join(adding)} "
+            f"dependencies: {names}.\n"
+            f"This takes roughly {minutes} min and {megabytes} MB of disk the first time "
+            "(less for what pip finds installed or cached); later runs reuse it.",
             flush=True,
         )
         t0 = time.monotonic()
@@ -113,7 +112,7 @@ def ensure_venv(level: str) -> None:
             _run(sys.executable, "-m", "venv", VENV)
         _run(PY, "-m", "pip", "install", "--quiet", "--upgrade", "pip")
         _run(PY, "-m", "pip", "install", "--progress-bar", "off", "-e", SPEC[level])
-        for lv in below:
+        for lv in LEVELS[: LEVELS.index(level) + 1]:
             _stamp(lv).write_text(digest)
         print(f"Installed in {time.monotonic() - t0:.0f} s.", flush=True)
     if level != "runtime":

@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.suite:
         times["suite" + (" (a core busy)" if args.busy else "")] = time_suite(args.busy)
     if args.install:
-        print("fresh installs (pip's cache warm):", flush=True)
+        print("fresh installs (with whatever pip has cached):", flush=True)
         for spec, seconds, _ in time_install():
             times[f"install {spec}"] = seconds
     ref = (ref0 + reference()) / 2

@@ -167,18 +167,23 @@ def _math_count(markdown: str) -> int:
 def expected(nb) -> dict:
     """What the page of the executed notebook ``nb`` must show.
 
-    ``images``: outputs whose shown form is an image, a panel's among them (its widget
-    view gives way to its ``image/png``); ``panels``: how many of those are widget
-    panels; ``math``: TeX expressions in the markdown cells.
+    ``images``: the images of the outputs as nbconvert shows them (an ``image/png``,
+    unless a form it prefers is there; the ``<img>`` tags of a ``text/html``), a panel's
+    among them (its widget view gives way to its static form); ``panels``: the widget
+    panels that show an image; ``math``: TeX expressions in the markdown cells.
     """
     images = panels = 0
     for cell in nb.cells:
         for out in cell.get("outputs", []):
             data = out.get("data", {})
-            if ("image/png" in data or "image/jpeg" in data) and not any(
+            shown = 0
+            if "text/html" in data:  # shown before an image/png: count the images in it
+                shown = len(re.findall(r"<img\b", "".join(data["text/html"])))
+            elif ("image/png" in data or "image/jpeg" in data) and not any(
                 k in data for k in _BEFORE_IMAGES
             ):
-                images += 1
-                panels += WIDGET_VIEW in data
+                shown = 1
+            images += shown
+            panels += WIDGET_VIEW in data and shown > 0
     math = sum(_math_count(c.source) for c in nb.cells if c.cell_type == "markdown")
     return {"images": images, "panels": panels, "math": math}

@@ -41,7 +41,9 @@ def test_build_site_refuses_bad_input(tmp_path):
 
 @pytest.mark.skipif(offline_browser.missing() is not None, reason=str(offline_browser.missing()))
 def test_site_works_offline(tmp_path, tmp_path_factory):
-    runs = {path: executed(path, tmp_path_factory)[0] for path in NOTEBOOKS}
+    # Last notebook first: another worker running test_notebooks.py meanwhile goes from
+    # the first, so the two share the runs instead of waiting for each other.
+    runs = {path: executed(path, tmp_path_factory)[0] for path in reversed(NOTEBOOKS)}
     site = tmp_path / "site"
     site.mkdir()
     (site / "stale.html").write_text("from an older build")
