@@ -20,7 +20,7 @@ Each part is timed by wall clock, as a user waits for it:
   first install on a new machine.
 
 The machine's load changes these times. So a reference is measured in this same process
-before and after (a fixed NumPy and pure-Python workload of about 0.3 s on an idle core),
+before and after (a fixed NumPy and pure-Python workload, under a second on a free core),
 and every time is also printed in units of that reference, which moves less with the
 load; the load averages are printed too. Nothing here is asserted.
 """
@@ -45,9 +45,9 @@ sys.path.insert(0, str(ROOT))
 def reference() -> float:
     """Seconds of a fixed workload: dense solves and a pure-Python loop."""
     rng = np.random.default_rng(0)
-    a = rng.standard_normal((200, 200)) + 200 * np.eye(200)
+    a = rng.standard_normal((100, 100)) + 100 * np.eye(100)
     t0 = time.perf_counter()
-    for _ in range(60):
+    for _ in range(100):
         np.linalg.solve(a, a)
     total = 0
     for k in range(1_500_000):

@@ -6,13 +6,15 @@ builds, with :func:`build_site`::
 
     out/site/index.html                     the notebooks, their titles and thumbnails
     out/site/01_dmoc.html, ...              one executed notebook a page
+    out/site/readings.html                  docs/readings.md, which the notebooks link to
     out/site/_static/mathjax/tex-svg-full.js  MathJax 3, shared by the pages
     out/site/_static/thumbnails/*.png       the README thumbnails, where there are some
 
 The pages are the offline pages of :mod:`workbench._html` (figures as images, slider
 panels as the image of their default result, equations typeset by the bundled MathJax),
 so the site works from ``file://`` with no network: open ``index.html`` in a browser, or
-copy the folder to any web server. It is written whole or not at all: built in a
+copy the folder to any web server. The notebooks' relative links to each other and to
+``docs/readings.md`` are pointed at their pages. It is written whole or not at all: built in a
 temporary folder beside ``out`` and renamed into place.
 
 The notebooks run in kernels of this very interpreter (whatever kernelspecs the machine
@@ -29,6 +31,7 @@ import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from urllib.parse import unquote
 
 import nbformat
 
@@ -118,10 +121,52 @@ def execute_notebook(path: Path, timeout: int = CELL_TIMEOUT):
     return nb
 
 
+def github_slug(text: str) -> str:
+    """The anchor GitHub gives a heading: ``"8. Constraints"`` → ``"8-constraints"``."""
+    return re.sub(r"[^\w\- ]", "", text.strip().lower()).replace(" ", "-")
+
+
+def _add_github_anchors(body: str) -> str:
+    """Give every heading of an exported page the anchor GitHub would give it too.
+
+    nbconvert's heading ids (``8.-Constraints``) differ from GitHub's, and links written
+    for the repository (``readings.md#8-constraints``) use GitHub's.
+    """
+    seen: dict[str, int] = {}
+
+    def anchor(m: re.Match) -> str:
+        text = re.sub(r"<a class=\"anchor-link\".*?</a>", "", m.group(3), flags=re.S)
+        slug = github_slug(html.unescape(re.sub(r"<[^>]+>", "", text)))
+        n = seen.get(slug, 0)
+        seen[slug] = n + 1
+        slug = slug if n == 0 else f"{slug}-{n}"
+        if slug == m.group(2):
+            return m.group(0)
+        return f'<h{m.group(1)} id="{m.group(2)}"><a id="{slug}"></a>{m.group(3)}</h{m.group(1)}>'
+
+    return re.sub(r'<h([1-6]) id="([^"]*)">(.*?)</h\1>', anchor, body, flags=re.S)
+
+
+def _relink(body: str, base: Path, pages: Mapping[Path, str]) -> str:
+    """Point relative links to a notebook or document of the site at its page.
+
+    ``base`` is the folder of the page's source; ``pages`` maps each source (resolved)
+    to its page's file name. Other links are left as they are.
+    """
+
+    def repl(m: re.Match) -> str:
+        target, fragment = m.group(1), m.group(2) or ""
+        page = pages.get((base / unquote(target)).resolve())
+        return f'href="{page}{fragment}"' if page else m.group(0)
+
+    return re.sub(r'href="([^"#:?]+)(#[^"]*)?"', repl, body)
+
+
 def build_site(
     out: Path,
     notebooks: Sequence[Path],
     *,
+    documents: Sequence[Path] = (),
     executed: Mapping[Path, object] | None = None,
     thumbnails: Path | None = None,
     timeout: int = CELL_TIMEOUT,
@@ -135,6 +180,9 @@ def build_site(
         The site's folder. Replaced whole once the new site is complete.
     notebooks : sequence of Path
         The notebooks, in the index's order.
+    documents : sequence of Path, optional
+        Markdown files (such as ``docs/readings.md``) made pages of the site too, so
+        that the notebooks' links to them work offline.
     executed : mapping of Path to NotebookNode, optional
         Notebooks already executed (by path); these are not run again.
     thumbnails : Path, optional
@@ -152,21 +200,50 @@ def build_site(
     Raises
     ------
     ValueError
-        If ``notebooks`` is empty or names a file that is not there.
+        If ``notebooks`` is empty, names a file that is not there, or two sources
+        would make pages of the same name.
     RuntimeError
         If MathJax is not installed.
+
+    Notes
+    -----
+    A relative link from a notebook or document to another one of the site (such as
+    ``../docs/readings.md#8-constraints``) is pointed at its page; document headings
+    carry GitHub's anchors as well as nbconvert's, so such fragments land.
     """
     notebooks = [Path(p) for p in notebooks]
+    documents = [Path(p) for p in documents]
     if not notebooks:
         raise ValueError("notebooks: need at least one notebook for the site")
-    missing = [str(p) for p in notebooks if not p.is_file()]
-    if missing:
-        raise ValueError(f"notebooks: no such file: {', '.join(missing)}")
+    for name, paths in (("notebooks", notebooks), ("documents", documents)):
+        missing = [str(p) for p in paths if not p.is_file()]
+        if missing:
+            raise ValueError(f"{name}: no such file: {', '.join(missing)}")
+    stems = [p.stem for p in [*notebooks, *documents]]
+    if len(set(stems)) < len(stems) or "index" in stems:
+        raise ValueError(f"notebooks, documents: page names must be unique, not index: {stems}")
     mathjax = mathjax_file()  # fails early, before anything runs, if MathJax is missing
     executed = dict(executed or {})
+    pages = {p.resolve(): f"{p.stem}.html" for p in [*notebooks, *documents]}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     exporter = html_exporter(mathjax_src=f"_static/mathjax/{MATHJAX_COMPONENT}")
+    order = [*notebooks, *documents]
+
+    def export(nb, path: Path, k: int) -> str:
+        nav = {"index": "index.html"}
+        if k > 0:
+            nav["previous"] = f"{order[k - 1].stem}.html"
+        if k + 1 < len(order):
+            nav["next"] = f"{order[k + 1].stem}.html"
+        body, _ = exporter.from_notebook_node(
+            nb,
+            resources={
+                "metadata": {"name": path.stem, "path": str(path.parent)},
+                "workbench_nav": nav,
+            },
+        )
+        return _relink(body, path.parent, pages)
 
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}-") as tmp:
         site = Path(tmp) / "site"
@@ -176,19 +253,7 @@ def build_site(
         for k, path in enumerate(notebooks):
             t0 = time.perf_counter()
             nb = executed.get(path) or execute_notebook(path, timeout)
-            nav = {"index": "index.html"}
-            if k > 0:
-                nav["previous"] = f"{notebooks[k - 1].stem}.html"
-            if k + 1 < len(notebooks):
-                nav["next"] = f"{notebooks[k + 1].stem}.html"
-            body, _ = exporter.from_notebook_node(
-                nb,
-                resources={
-                    "metadata": {"name": path.stem, "path": str(path.parent)},
-                    "workbench_nav": nav,
-                },
-            )
-            (site / f"{path.stem}.html").write_text(body, encoding="utf-8")
+            (site / f"{path.stem}.html").write_text(export(nb, path, k), encoding="utf-8")
             title, subtitle = notebook_title(nb)
             thumb = ""
             if thumbnails is not None and (thumbnails / f"{path.stem}.png").is_file():
@@ -204,6 +269,21 @@ def build_site(
                 )
             )
             log(f"  {path.name}: {time.perf_counter() - t0:.0f} s")
+        for k, path in enumerate(documents, start=len(notebooks)):
+            text = path.read_text(encoding="utf-8")
+            nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell(text)])
+            body = _add_github_anchors(export(nb, path, k))
+            (site / f"{path.stem}.html").write_text(body, encoding="utf-8")
+            title = notebook_title(nb)[0] or path.name
+            items.append(
+                ITEM.format(
+                    thumb="",
+                    href=f"{path.stem}.html",
+                    title=html.escape(title),
+                    subtitle=f"<code>{html.escape(path.name)}</code>",
+                )
+            )
+            log(f"  {path.name}")
         index = INDEX.format(
             title=html.escape(TITLE),
             intro=html.escape(INTRO),
@@ -231,15 +311,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("notebooks", nargs="*", type=Path, help="default: notebooks/*.ipynb")
     parser.add_argument("--out", type=Path, default=Path("out/site"), help="default: out/site")
     parser.add_argument("--thumbnails", type=Path, default=Path("docs/thumbnails"))
+    parser.add_argument(
+        "--document",
+        type=Path,
+        action="append",
+        help="a markdown file to include as a page (default: docs/readings.md, if there)",
+    )
     parser.add_argument("--timeout", type=int, default=CELL_TIMEOUT, help="seconds per cell")
     args = parser.parse_args(argv)
     notebooks = args.notebooks or sorted(Path("notebooks").glob("*.ipynb"))
     if not notebooks:
         parser.error("no notebooks given, and none in ./notebooks")
+    documents = args.document
+    if documents is None:
+        documents = [p for p in [Path("docs/readings.md")] if p.is_file()]
     print(f"Building the site of {len(notebooks)} notebooks into {args.out}/ ...", flush=True)
     t0 = time.perf_counter()
     try:
-        index = build_site(args.out, notebooks, thumbnails=args.thumbnails, timeout=args.timeout)
+        index = build_site(
+            args.out,
+            notebooks,
+            documents=documents,
+            thumbnails=args.thumbnails,
+            timeout=args.timeout,
+        )
     except (ValueError, RuntimeError) as exc:
         parser.error(str(exc))
     print(f"Done in {time.perf_counter() - t0:.0f} s: open {index.resolve().as_uri()}")
