@@ -36,12 +36,12 @@ NEEDS = {"reproduce": "runtime", "notebooks": "notebooks", "site": "notebooks", 
 #: Measured by ``benchmarks/times.py --install`` on a busy 2-core machine (load 11-16)
 #: with pip's cache warm; an idle machine is faster, a cold cache slower.
 INSTALL_COST = {"runtime": (3, 570), "notebooks": (2, 260), "test": (2, 340)}
-#: How long each task runs on 2 cores (``benchmarks/times.py``; the README quotes them).
+#: How long each task runs on 2 cores, from ``benchmarks/times.py`` (the README's times).
 RUN_TIME = {
-    "reproduce": "RUN_REPRODUCE",
+    "reproduce": "under a minute",
     "notebooks": "",
-    "site": "RUN_SITE (it runs every notebook)",
-    "test": "RUN_TEST",
+    "site": "about 3 minutes (it runs every notebook)",
+    "test": "several minutes (benchmarks/times.py --suite measures it)",
 }
 
 #: nbconvert config written into the environment, so that the README's
