@@ -40,7 +40,7 @@ INSTALL_COST = {"runtime": (3, 570), "notebooks": (2, 260), "test": (2, 340)}
 RUN_TIME = {
     "reproduce": "under a minute",
     "notebooks": "",
-    "site": "about 3 minutes (it runs every notebook)",
+    "site": "about 2 to 5 minutes (it runs every notebook)",
     "test": "several minutes (benchmarks/times.py --suite measures it)",
 }
 
