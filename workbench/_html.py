@@ -102,6 +102,8 @@ class OfflinePage(Preprocessor):
         if "title" not in nb.metadata and notebook_title(nb)[0]:
             nb.metadata["title"] = notebook_title(nb)[0]
         for cell in nb.cells:
+            if "outputs" in cell:
+                cell.outputs = _coalesce_streams(cell.outputs)
             for output in cell.get("outputs", []):
                 data = output.get("data", {})
                 if WIDGET_VIEW in data and any(k in data for k in STATIC_FALLBACKS):
@@ -111,6 +113,28 @@ class OfflinePage(Preprocessor):
         else:
             resources["workbench_mathjax"] = {"inline": mathjax_inline()}
         return nb, resources
+
+
+def _coalesce_streams(outputs: list) -> list:
+    """Join consecutive chunks of one stream and drop empty ones.
+
+    How a cell's printed text is cut into stream outputs depends on when the kernel
+    flushed it, so a busy machine can leave a chunk holding only a newline, which the
+    page would show as an empty box.
+    """
+    merged: list = []
+    for out in outputs:
+        if out.get("output_type") == "stream":
+            prev = merged[-1] if merged else None
+            if (
+                prev is not None
+                and prev.get("output_type") == "stream"
+                and prev.get("name") == out.get("name")
+            ):
+                prev["text"] = prev.get("text", "") + out.get("text", "")
+                continue
+        merged.append(out)
+    return [o for o in merged if o.get("output_type") != "stream" or o.get("text", "").strip()]
 
 
 def configure(c) -> None:
