@@ -132,7 +132,10 @@ class Prediction:
     :math:`S x_k = F_x x_0 + H c` at k = 1..N (None without a constraint point);
     ``Ex`` (n_s, n) and ``E`` (n_s, N) with :math:`x_{s,N} = E_x x_0 + E c`;
     ``states`` ((N+1) n, n + N) the map :math:`x = [\Phi\ \Gamma](x_0, c)`, or None when
-    it would exceed :data:`STATE_MAP_BYTES`; ``Bd`` (n, N) the input vectors.
+    it would exceed :data:`STATE_MAP_BYTES`; ``Bd`` (n, N) the input vectors;
+    ``state_gain`` the largest row sum :math:`\max_k \|[\Phi_k\ \Gamma_k]\|_\infty`, so
+    that every predicted state is at most ``state_gain`` times
+    :math:`\max(\|x_0\|_\infty, \|c\|_\infty)` in magnitude.
     """
 
     K: np.ndarray
@@ -147,6 +150,7 @@ class Prediction:
     states: np.ndarray | None
     Bd: np.ndarray
     a: np.ndarray
+    state_gain: float
 
     def predict(self, x0: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Predicted states, shape (n, N + 1), along the stabilized loop."""
@@ -213,12 +217,14 @@ def prediction(
     X[:, :n] = np.eye(n)
     U = np.empty((N, n + N))
     point = np.empty((N, n + N)) if S is not None else None
+    gains = np.ones(N + 1)  # ‖X_k‖_∞; ‖X_0‖_∞ = ‖[I 0]‖_∞ = 1 (NaN propagates to the max)
     for k in range(N):
         if keep:
             states[k] = X
         U[k] = K[k] @ X
         U[k, n + k] += 1.0  # u_k = K_k x_k + c_k
         X = a[:, None] * X + np.outer(Bd[:, k], U[k])
+        gains[k + 1] = np.abs(X).sum(axis=1).max()
         if S is not None:
             point[k] = S @ X  # S x_{k+1}
     if keep:
@@ -238,4 +244,5 @@ def prediction(
         states=states,
         Bd=Bd,
         a=np.asarray(a, dtype=float),
+        state_gain=float(gains.max()),
     )

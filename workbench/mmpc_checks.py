@@ -14,6 +14,10 @@ from .mmpc_solution import INFEASIBLE_STATUSES
 def state(mpc, x0) -> np.ndarray:
     """``x0`` as an (n,) float array of finite modal coordinates."""
     n = mpc.model.n_modes
+    if type(x0) is np.ndarray and x0.dtype == np.float64 and x0.shape == (n,):
+        if not np.isfinite(x0).all():  # the closed loop's case: only this is left to check
+            raise ValueError("x0 must be finite")
+        return x0
     if isinstance(x0, bool | np.bool_):
         raise TypeError(f"x0 must be {n} real modal coordinates, got {x0!r}")
     try:

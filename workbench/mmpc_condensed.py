@@ -162,16 +162,25 @@ class CondensedData:
         form :math:`y^T C y`, so the maps are taken once per path and bounds (from
         :meth:`vectors` at :math:`y = 0` and the unit vectors) and a re-solve costs one
         matrix-vector product; the fast path uses this.
+
+        Returns ``(f, b_l, b_u, const, finite)``: the vectors are views of one buffer,
+        valid until the next call; ``finite`` is False when the data overflowed (the
+        part that depends on :math:`y`, or ``const``, is not finite; the infinite
+        entries of ``b_l``, ``b_u`` are the absent sides of one-sided rows).
         """
         key = (bounds["u_bounds"], bounds["x_bounds"], bounds["du_max"])
         maps = self.__dict__.get("_affine")
         if maps is None or maps[0] != key:
             maps = self.__dict__["_affine"] = (key, *self._affine_maps(bounds))
-        _, base, J, C, sizes = maps
-        y = np.append(x0, u_prev)
-        v = base + J @ y
-        nz, m = sizes
-        return v[:nz], v[nz : nz + m], v[nz + m :], float(y @ C @ y)
+        _, base, J, C, (nz, m), y, v = maps
+        n = y.size - 1
+        y[:n] = x0
+        y[n] = u_prev
+        np.matmul(J, y, out=v)
+        const = float(y @ C @ y)
+        finite = bool(np.isfinite(v).all()) and math.isfinite(const)
+        v += base
+        return v[:nz], v[nz : nz + m], v[nz + m :], const, finite
 
     def _affine_maps(self, bounds: dict):
         n = self.pred.Ux.shape[1]
@@ -196,7 +205,8 @@ class CondensedData:
         M = np.vstack(M)
         C = M.T @ M
         C[:n, :n] += self.pred.P0
-        return base, J, C, (self.nz, bl0.size)
+        y, v = np.zeros(n + 1), np.zeros(base.size)  # the buffers of affine_vectors
+        return base, J, C, (self.nz, bl0.size), y, v
 
     def qp(self, x0: np.ndarray, u_prev: float, bounds: dict) -> CondensedQP:
         """The same QP in ``qpsolvers`` form (one-sided rows ``G z <= h``, ``A z = b``)."""
@@ -223,6 +233,13 @@ class CondensedData:
             T=self.pred.T,
             t=self.pred.Ux @ x0,
         )
+
+    @cached_property
+    def products(self) -> np.ndarray:
+        r"""The rows :math:`[H;\ A;\ T\ 0]`: one product with :math:`z` gives
+        :math:`Hz`, the constraint rows and :math:`Tc` (the fast path's KKT check)."""
+        T0 = np.hstack([self.pred.T, np.zeros((self.N, self.nz - self.N))])
+        return np.vstack([self.H, self.A, T0])
 
     @cached_property
     def least_squares(self):

@@ -33,6 +33,7 @@ back to a certified solve; see :meth:`workbench.mmpc.MMPCProblem.solve`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,32 +77,38 @@ class Certificate:
         )  # fmt: skip
 
 
-def certify(H, f, A, lo, hi, z, lam, cost, Hz=None) -> Certificate:
-    """KKT residuals of ``z``, ``lam`` for the QP with simple bounds on every variable.
+def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None) -> Certificate:
+    r"""KKT residuals of ``z``, ``lam`` for the QP with simple bounds on every variable.
 
     ``lo``, ``hi`` hold the variable bounds first, then the bounds of the rows of ``A``;
-    ``lam`` the multipliers in the same order; ``Hz`` is :math:`Hz` if already computed.
+    ``lam`` the multipliers in the same order. ``Hz`` (:math:`Hz`) and ``rows``
+    (:math:`[z;\ Az]`) may be passed if already computed (the fast path gets both from
+    one product with :attr:`~workbench.mmpc_condensed.CondensedData.products`).
+    Every residual is one vector operation: no loop over rows.
     """
     nz = z.size
-    if not (np.isfinite(z).all() and np.isfinite(lam).all() and np.isfinite(cost)):
+    if not (math.isfinite(cost) and np.isfinite(z).all() and np.isfinite(lam).all()):
         return Certificate(np.inf, np.inf, np.inf)
     Hz = H @ z if Hz is None else Hz
-    At_lam = lam[:nz] + A.T @ lam[nz:]
-    grad = Hz + f + At_lam
+    rows = np.concatenate([z, A @ z]) if rows is None else rows
+    At_lam = A.T @ lam[nz:]
+    At_lam += lam[:nz]  # [I; A]^T λ
     scale = 1.0 + max(np.abs(Hz).max(), np.abs(f).max(), np.abs(At_lam).max())
-    stationarity = float(np.abs(grad).max() / scale)
-    rows = np.concatenate([z, A @ z])
+    grad = Hz + f
+    grad += At_lam
+    stationarity = float(np.abs(grad).max()) / scale
     # an infinite bound becomes _BIG: never violated, and a multiplier on it makes the
     # gap astronomically large (dual infeasible) instead of NaN
     lo, hi = np.maximum(lo, -_BIG), np.minimum(hi, _BIG)
+    below, above = rows - lo, hi - rows  # both >= 0 at a feasible point
     primal = max(
         0.0,
-        float(((lo - rows) / (1.0 + np.abs(lo))).max()),
-        float(((rows - hi) / (1.0 + np.abs(hi))).max()),
+        float((-below / (1.0 + np.abs(lo))).max()),
+        float((-above / (1.0 + np.abs(hi))).max()),
     )
-    gap_terms = np.maximum(lam, 0.0) * (hi - rows) + np.maximum(-lam, 0.0) * (rows - lo)
+    gap_terms = np.maximum(lam, 0.0) * above + np.maximum(-lam, 0.0) * below
     gap = float(np.abs(gap_terms).sum()) / (1.0 + abs(cost))
-    return Certificate(stationarity, primal, gap if np.isfinite(gap) else np.inf)
+    return Certificate(stationarity, primal, gap if math.isfinite(gap) else np.inf)
 
 
 _BIG = 1e300
@@ -124,7 +131,8 @@ class DaqpPath:
         """Solve with the linear term ``f`` and row bounds ``bl``, ``bu``.
 
         Returns ``(z, lam, exitflag, solver_time, lo, hi)`` with ``lo``, ``hi`` the bounds
-        of every constraint in DAQP's order (variables first).
+        of every constraint in DAQP's order (variables first): this path's buffers, valid
+        until its next solve.
         """
         import daqp
 
@@ -149,6 +157,6 @@ class DaqpPath:
             np.array(info["lam"], dtype=float),
             int(flag),
             float(info.get("solve_time", np.nan)),
-            lo.copy(),
-            hi.copy(),
+            lo,
+            hi,
         )

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections import OrderedDict
-from functools import cached_property
+from functools import cached_property, partial
 from typing import NamedTuple
 
 import cvxpy as cp
@@ -33,7 +33,7 @@ from . import mmpc_checks as checks
 from .condensed import CondensedQP, condensed_bytes
 from .mmpc_condensed import condensed_problem, path_data
 from .mmpc_fast import DAQP_INFEASIBLE, DAQP_OPTIMAL, DaqpPath, certify
-from .mmpc_solution import MMPCSolution, all_finite
+from .mmpc_solution import LazyStates, MMPCSolution, all_finite
 from .mmpc_sparse import sparse_problem, terminal_weights
 
 #: CVXPY's COO canonicalization backend compiles these problems several times faster than
@@ -188,16 +188,16 @@ class MMPCProblem:
 
     def _solution(self, r: _Result, q, start) -> MMPCSolution:
         status, note = r.status, r.note
-        if status == cp.OPTIMAL and not all_finite(r.u, r.x, r.slack, r.cost):
+        # lazy states are proven finite by the fast path (see _solve_fast)
+        x = None if isinstance(r.x, LazyStates) else r.x
+        if status == cp.OPTIMAL and not all_finite(r.u, x, r.slack, r.cost):
             status, note = cp.SOLVER_ERROR, "the plan has non-finite numbers"
         ok = status == cp.OPTIMAL
-        x = r.x if ok else None
-        cv = x.T @ self._S if ok and self.constraint_point is not None else None
         return MMPCSolution(
             u=r.u if ok else None,
-            x=x,
+            _x=r.x if ok else None,
             slack=r.slack if ok else None,
-            constraint_value=cv,
+            _S=self._S if ok and self.constraint_point is not None else None,
             cost=float(r.cost) if ok else math.inf,
             status=status,
             solve_time=time.perf_counter() - start,
@@ -254,15 +254,19 @@ class MMPCProblem:
         return _Result(status, u, x, slack, float(self.problem.value), solver_time)
 
     def _solve_fast(self, x0, q, key, u_prev) -> _Result:
-        """The dense QP straight to DAQP, accepted only with a KKT certificate."""
+        r"""The dense QP straight to DAQP, accepted only with a KKT certificate.
+
+        Everything that depends only on the actuator path (the affine maps of the QP's
+        vectors, DAQP's model, the stacked rows :math:`[H; A; T\,0]`) is made once per
+        path; a re-solve is a few matrix-vector products, the DAQP call and the check.
+        The predicted states are left to :class:`~workbench.mmpc_solution.LazyStates`
+        when a bound proves them finite, else computed and checked here.
+        """
         entry = self._path(q, key)
         data = entry["data"]
-        with np.errstate(over="ignore", invalid="ignore"):  # overflow is checked below
-            f, bl, bu, const = data.affine_vectors(x0, u_prev, self._bounds())
-        eq = data.equality
-        if not (
-            all_finite(f, const, bu[eq]) and not np.isnan(bl).any() and not np.isnan(bu).any()
-        ):
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is checked here
+            f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds())
+        if not finite:
             return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
         if entry.get("daqp") is None:
             entry["daqp"] = DaqpPath(data, self.solver_opts if self.solver == "DAQP" else None)
@@ -271,15 +275,29 @@ class MMPCProblem:
             return _Result(cp.INFEASIBLE, solver_time=solver_time)
         if flag not in DAQP_OPTIMAL:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
-        Hz = data.H @ z
-        cost = float(0.5 * (z @ Hz) + f @ z + const)
-        if not certify(data.H, f, data.A, lo, hi, z, lam, cost, Hz).ok:
+        nz, N = data.nz, self.horizon
+        with np.errstate(over="ignore", invalid="ignore"):  # non-finite fails the check
+            out = data.products @ z  # [Hz; Az; Tc]
+            Hz, Az, Tc = out[:nz], out[nz:-N], out[-N:]
+            cost = float(0.5 * (z @ Hz) + f @ z + const)
+            rows = np.concatenate([z, Az])
+        if not certify(data.H, f, data.A, lo, hi, z, lam, cost, Hz, rows).ok:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
-        N = self.horizon
         c = z[:N]
         slack = np.maximum(z[N:], 0.0) if data.soft else np.zeros(N)
-        u = data.pred.Ux @ x0 + data.pred.T @ c
-        return _Result(cp.OPTIMAL, u, data.pred.predict(x0, c), slack, cost, solver_time)
+        pred = data.pred
+        u = pred.Ux @ x0
+        u += Tc
+        # |x_k| <= state_gain max(|x0|, |c|) and |S x_k| <= ‖S‖_1 max|x_k|: far from
+        # overflow the states are finite, and computed only if asked for
+        size = max(float(np.abs(x0).max()), float(np.abs(c).max()))
+        if pred.state_gain * self._S_norm * size < _SAFE:
+            x = LazyStates(partial(pred.predict, x0.copy(), c))
+        else:
+            x = pred.predict(x0, c)
+            if not all_finite(x, x.T @ self._S if self.constraint_point is not None else None):
+                return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
+        return _Result(cp.OPTIMAL, u, x, slack, cost, solver_time)
 
     def _certified(self, x0, q, u_prev) -> _Result:
         """The certified solve: the sparse problem, Clarabel at :data:`CERTIFIER_OPTS`."""
@@ -391,17 +409,26 @@ class MMPCProblem:
         The activation policy scores the same few candidate paths at every decision, so
         most of its solves are a lookup, a hot-started DAQP call and the KKT check.
         """
-        entry = self._paths.pop(key, None)
+        entry = self._paths.get(key)
         if entry is None:
             entry = {"data": path_data(self, q)}
             while len(self._paths) >= self._cache_size:
                 self._paths.popitem(last=False)
-        self._paths[key] = entry  # most recent last
+            self._paths[key] = entry
+        else:
+            self._paths.move_to_end(key)  # most recent last
         return entry
 
     @cached_property
     def _S(self) -> np.ndarray:
         return self.model.point_functional(self.constraint_point)
+
+    @cached_property
+    def _S_norm(self) -> float:
+        r""":math:`1 + \|S\|_1`, the bound of the point values per unit state."""
+        if self.constraint_point is None:
+            return 1.0
+        return 1.0 + float(np.abs(self._S).sum())
 
     def _check_x0(self, x0) -> np.ndarray:
         return checks.state(self, x0)
@@ -414,6 +441,8 @@ class MMPCProblem:
         return checks.hint(self, q, status, note)
 
 
+#: States below this bound in magnitude are finite with margin (see ``_solve_fast``).
+_SAFE = 1e300
 _WEIGHTS = ("Q", "R", "du_weight", "slack_weight", "slack_quadratic_weight")
 _OVERFLOW = (
     "the problem data overflow (x0 or u_prev too large for floating point); the optimum "

@@ -8,7 +8,9 @@ records them (:mod:`workbench.closed_loop`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import cvxpy as cp
 import numpy as np
@@ -26,6 +28,10 @@ class MMPCSolution:
 
     When the solver found no optimum (``ok`` is False) the arrays ``u``, ``x``, ``slack``
     and ``constraint_value`` are ``None``, never NaN, and ``cost`` is ``+inf``.
+
+    ``x`` and ``constraint_value`` are computed on first access (the closed loop applies
+    ``u[0]`` and never needs them); the solver that made the plan has already made sure
+    they are finite (see :class:`LazyStates`).
 
     Attributes
     ----------
@@ -63,9 +69,9 @@ class MMPCSolution:
     """
 
     u: np.ndarray | None
-    x: np.ndarray | None
+    _x: np.ndarray | LazyStates | None = field(repr=False)
     slack: np.ndarray | None
-    constraint_value: np.ndarray | None
+    _S: np.ndarray | None = field(repr=False)  # the point functional, None without one
     cost: float
     status: str
     solve_time: float
@@ -77,14 +83,24 @@ class MMPCSolution:
     hint: str = field(default="", repr=False)
     fallback: bool = False
 
+    @cached_property
+    def x(self) -> np.ndarray | None:
+        """Predicted modal states, shape (n, N + 1) (see the class docstring)."""
+        return self._x() if isinstance(self._x, LazyStates) else self._x
+
+    @cached_property
+    def constraint_value(self) -> np.ndarray | None:
+        """Predicted point value :math:`S x_i`, shape (N + 1,) (see the class docstring)."""
+        return None if self._S is None or self.x is None else self.x.T @ self._S
+
     @property
     def ok(self) -> bool:
         """True when a solver proved the plan optimal and all its numbers are finite."""
         return (
             self.status in OK_STATUSES
             and self.u is not None
-            and bool(np.isfinite(self.cost))
-            and bool(np.all(np.isfinite(self.u)))
+            and math.isfinite(self.cost)
+            and bool(np.isfinite(self.u).all())
         )
 
     @property
@@ -105,6 +121,34 @@ class MMPCSolution:
         if self.status in INFEASIBLE_STATUSES:
             raise InfeasibleError("the MMPC problem is infeasible", self.status, self.hint)
         raise SolveError("the MMPC solver found no optimum", self.status, self.hint)
+
+
+class LazyStates:
+    """The predicted states of a plan, computed by ``fn()`` on first use, then kept.
+
+    The caller guarantees they are finite (the fast path checks a bound on them, see
+    :meth:`workbench.mmpc_problem.MMPCProblem.solve`). A pickle holds the array, not
+    ``fn``.
+    """
+
+    __slots__ = ("fn", "value")
+
+    def __init__(self, fn) -> None:
+        self.fn, self.value = fn, None
+
+    def __call__(self) -> np.ndarray:
+        if self.value is None:
+            self.value, self.fn = self.fn(), None
+        return self.value
+
+    def __reduce__(self):
+        return (_states_of, (self(),))
+
+
+def _states_of(value: np.ndarray) -> LazyStates:
+    lazy = LazyStates(None)
+    lazy.value = value
+    return lazy
 
 
 def all_finite(*arrays) -> bool:
