@@ -91,26 +91,28 @@ def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None) -> Certificate:
         return Certificate(np.inf, np.inf, np.inf)
     Hz = H @ z if Hz is None else Hz
     rows = np.concatenate([z, A @ z]) if rows is None else rows
-    At_lam = A.T @ lam[nz:]
+    At_lam = lam[nz:] @ A  # A^T λ_A
     At_lam += lam[:nz]  # [I; A]^T λ
-    scale = 1.0 + max(np.abs(Hz).max(), np.abs(f).max(), np.abs(At_lam).max())
     grad = Hz + f
     grad += At_lam
-    stationarity = float(np.abs(grad).max()) / scale
-    # an infinite bound becomes _BIG: never violated, and a multiplier on it makes the
-    # gap astronomically large (dual infeasible) instead of NaN
-    lo, hi = np.maximum(lo, -_BIG), np.minimum(hi, _BIG)
-    below, above = rows - lo, hi - rows  # both >= 0 at a feasible point
-    primal = max(
-        0.0,
-        float((-below / (1.0 + np.abs(lo))).max()),
-        float((-above / (1.0 + np.abs(hi))).max()),
-    )
-    gap_terms = np.maximum(lam, 0.0) * above + np.maximum(-lam, 0.0) * below
-    gap = float(np.abs(gap_terms).sum()) / (1.0 + abs(cost))
+    scale = 1.0 + np.abs(np.concatenate([Hz, f, At_lam])).max()
+    stationarity = float(np.abs(grad).max() / scale)
+    # Both sides at once: row 0 of `bound` holds the lower bounds, row 1 the upper ones.
+    # An infinite bound becomes _BIG: never violated, and a multiplier on it makes the gap
+    # astronomically large (dual infeasible) instead of NaN.
+    bound = np.array([lo, hi])
+    np.maximum(bound, -_BIG, out=bound)
+    np.minimum(bound, _BIG, out=bound)
+    margin = _SIDES * (rows - bound)  # (a^T z - l, u - a^T z), both >= 0 when feasible
+    primal = max(0.0, -float((margin / (1.0 + np.abs(bound))).min()))
+    # λ⁻ = max(-λ, 0) pairs with the lower bound, λ⁺ = max(λ, 0) with the upper one
+    multiplier = np.maximum(-_SIDES * lam, 0.0)
+    gap = float(np.vdot(multiplier, np.abs(margin))) / (1.0 + abs(cost))
     return Certificate(stationarity, primal, gap if math.isfinite(gap) else np.inf)
 
 
+#: The signs of the two sides of a row: +1 for the lower bound, -1 for the upper one.
+_SIDES = np.array([[1.0], [-1.0]])
 _BIG = 1e300
 
 

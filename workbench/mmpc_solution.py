@@ -154,6 +154,11 @@ def _states_of(value: np.ndarray) -> LazyStates:
 def all_finite(*arrays) -> bool:
     """True when every given array or number (None skipped) is finite."""
     for a in arrays:
-        if a is not None and not np.isfinite(a).all():
+        if a is None:
+            continue
+        if isinstance(a, float):
+            if not math.isfinite(a):
+                return False
+        elif not np.isfinite(a).all():
             return False
     return True
