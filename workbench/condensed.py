@@ -177,14 +177,15 @@ def riccati(a, Bd, Qw, R, PN):
     aa = np.outer(a, a)
     K = np.empty((N, n))
     r = np.empty(N)
+    diagonal = np.diag_indices(n)
     for i in range(N - 1, -1, -1):
         B = Bd[:, i]
         PB = P @ B
         r[i] = R + B @ PB
         g = a * PB  # Ã^T P B
         K[i] = -g / r[i]
-        P = aa * P - np.outer(g, g) / r[i]
-        P[np.diag_indices(n)] += Qw
+        P = aa * P - g[:, None] * (g / r[i])
+        P[diagonal] += Qw
         P = 0.5 * (P + P.T)
     return K, r, P
 
@@ -223,13 +224,15 @@ def prediction(
             states[k] = X
         U[k] = K[k] @ X
         U[k, n + k] += 1.0  # u_k = K_k x_k + c_k
-        X = a[:, None] * X + np.outer(Bd[:, k], U[k])
-        gains[k + 1] = np.abs(X).sum(axis=1).max()
+        X = a[:, None] * X + Bd[:, k, None] * U[k]
+        if not keep:  # with the map kept, its row sums are taken at once below
+            gains[k + 1] = np.abs(X).sum(axis=1).max()
         if S is not None:
             point[k] = S @ X  # S x_{k+1}
     if keep:
         states[N] = X
         states = states.reshape((N + 1) * n, n + N)
+        gains[:] = np.abs(states).sum(axis=1).max()
     slow = slice(0, n_unstable)
     return Prediction(
         K=K,
