@@ -1,13 +1,14 @@
 """Speed and accuracy of the modal MPC, every path, in one process.
 
-Run: ``.venv/bin/python benchmarks/mmpc_solve.py [--quick]``. Every speed figure is
+Run: ``.venv/bin/python benchmarks/mmpc_solve.py [--quick | --resolve]``. Every speed figure is
 printed with a ratio to a reference measured in the same process, so that machine load
 cancels out as far as possible.
 
 1. Re-solve in the loop (the paper's problem: 15 modes, N = 50), from the 250 modal
    states of the paper's closed loop: ``mpc.solve(..., fast=True)`` against the bare
    ``daqp.Model`` update-and-solve on the very same QP (the issue's anchor, 0.16 ms),
-   and against the sparse Clarabel default. Target: median <= 0.5 ms.
+   timed alternately state by state (3 passes), and against the sparse Clarabel
+   default. Target: median <= 0.5 ms. ``--resolve``: this section only.
 2. Scaling: time per solve and accuracy for n_modes in {15, 30, 60} and N in {50, 100,
    200, 500, 1000}, per path — the default (sparse, Clarabel), condensed + DAQP fast
    (first solve, which sets the path up, and hot re-solves), and condensed + DAQP through
@@ -84,34 +85,41 @@ def resolve_times(mpc, states, fast=False):
     return np.array(times), sols
 
 
-def bare_daqp_times(mpc, states) -> np.ndarray:
-    """The anchor: DAQP's model object alone, updated and hot-started, on the same QPs."""
+def fast_and_bare_times(mpc, states, repeats: int = 3):
+    """``mpc.solve(..., fast=True)`` and the anchor, DAQP's model object alone (updated
+    and hot-started) on the very same QPs, timed alternately state by state so that
+    machine load hits both alike. Returns both time arrays and the fast solutions."""
     import daqp
 
     data = mpc._path(*mpc._check_positions(POSITION))["data"]
     sense = np.zeros(data.nz + len(data.A), dtype=np.int32)
     sense[data.nz :][data.equality] = 5
-    model, times = None, []
+    qps = []
     for x in states:
         f, bl, bu, _ = data.vectors(x, 0.0, mpc._bounds())
-        lo, hi = np.concatenate([data.lb, bl]), np.concatenate([data.ub, bu])
-        start = time.perf_counter()
-        if model is None:
-            model = daqp.Model()
-            model.settings = DAQP_SETTINGS
-            model.setup(data.H, f, data.A, hi, lo, sense)
-        else:
+        qps.append((f, np.concatenate([data.lb, bl]), np.concatenate([data.ub, bu])))
+    model = daqp.Model()
+    model.settings = DAQP_SETTINGS
+    f, lo, hi = qps[0]
+    model.setup(data.H, f, data.A, hi, lo, sense)
+    mpc.solve(states[0], POSITION, fast=True)  # set the path up
+    t_fast, t_bare, sols = [], [], []
+    for _ in range(repeats):
+        for x, (f, lo, hi) in zip(states, qps, strict=True):
+            sol = mpc.solve(x, POSITION, fast=True)
+            t_fast.append(sol.solve_time)
+            sols.append(sol)
+            start = time.perf_counter()
             model.update(f=f, bupper=hi, blower=lo)
-        model.solve()
-        times.append(time.perf_counter() - start)
-    return np.array(times[1:])
+            model.solve()
+            t_bare.append(time.perf_counter() - start)
+    return np.array(t_fast), np.array(t_bare), sols[: len(states)]
 
 
 def section_resolve(model, states):
     print("1. Re-solve in the loop, paper problem (15 modes, N = 50), 250 closed-loop states")
     fast = build(model, formulation="condensed", solver="DAQP")
-    t_fast, sols = resolve_times(fast, states, fast=True)
-    t_bare = bare_daqp_times(fast, states)
+    t_fast, t_bare, sols = fast_and_bare_times(fast, states)
     t_sparse, ref = resolve_times(build(model), states)
     err = max(abs(s.cost - r.cost) / r.cost for s, r in zip(sols, ref, strict=True))
     med = float(np.median(t_fast))
@@ -235,10 +243,13 @@ def _ok(flag: bool) -> str:
 
 def main() -> None:
     quick = "--quick" in sys.argv[1:]
+    only_resolve = "--resolve" in sys.argv[1:]
     model = modal_model(ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=15, dt=0.016)
     print("MMPC benchmark: h = 0.016, actuator at 0.1, the paper's weights (§III)\n")
     states = closed_loop_states(model)
     section_resolve(model, states)
+    if only_resolve:
+        return
     section_scaling(quick)
     section_compile(model)
     if not quick:

@@ -133,9 +133,9 @@ class Prediction:
     ``Ex`` (n_s, n) and ``E`` (n_s, N) with :math:`x_{s,N} = E_x x_0 + E c`;
     ``states`` ((N+1) n, n + N) the map :math:`x = [\Phi\ \Gamma](x_0, c)`, or None when
     it would exceed :data:`STATE_MAP_BYTES`; ``Bd`` (n, N) the input vectors;
-    ``state_gain`` the largest row sum :math:`\max_k \|[\Phi_k\ \Gamma_k]\|_\infty`, so
-    that every predicted state is at most ``state_gain`` times
-    :math:`\max(\|x_0\|_\infty, \|c\|_\infty)` in magnitude.
+    ``state_gain`` the largest row sum :math:`\max_k \|[\Phi_k\ \Gamma_k]\|_\infty` of the
+    kept map (inf without it), so that every predicted state is at most ``state_gain``
+    times :math:`\max(\|x_0\|_\infty, \|c\|_\infty)` in magnitude.
     """
 
     K: np.ndarray
@@ -218,21 +218,18 @@ def prediction(
     X[:, :n] = np.eye(n)
     U = np.empty((N, n + N))
     point = np.empty((N, n + N)) if S is not None else None
-    gains = np.ones(N + 1)  # ‖X_k‖_∞; ‖X_0‖_∞ = ‖[I 0]‖_∞ = 1 (NaN propagates to the max)
     for k in range(N):
         if keep:
             states[k] = X
         U[k] = K[k] @ X
         U[k, n + k] += 1.0  # u_k = K_k x_k + c_k
         X = a[:, None] * X + Bd[:, k, None] * U[k]
-        if not keep:  # with the map kept, its row sums are taken at once below
-            gains[k + 1] = np.abs(X).sum(axis=1).max()
         if S is not None:
             point[k] = S @ X  # S x_{k+1}
     if keep:
         states[N] = X
         states = states.reshape((N + 1) * n, n + N)
-        gains[:] = np.abs(states).sum(axis=1).max()
+        gain = float(np.abs(states).sum(axis=1).max())  # NaN if the map overflowed
     slow = slice(0, n_unstable)
     return Prediction(
         K=K,
@@ -247,5 +244,5 @@ def prediction(
         states=states,
         Bd=Bd,
         a=np.asarray(a, dtype=float),
-        state_gain=float(gains.max()),
+        state_gain=gain if keep else np.inf,
     )

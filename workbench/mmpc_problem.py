@@ -262,10 +262,13 @@ class MMPCProblem:
         The predicted states are left to :class:`~workbench.mmpc_solution.LazyStates`
         when a bound proves them finite, else computed and checked here.
         """
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is checked below
+            return self._fast_plan(x0, q, key, u_prev)
+
+    def _fast_plan(self, x0, q, key, u_prev) -> _Result:
         entry = self._path(q, key)
         data = entry["data"]
-        with np.errstate(over="ignore", invalid="ignore"):  # overflow is checked here
-            f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds())
+        f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds())
         if not finite:
             return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
         if entry.get("daqp") is None:
@@ -276,11 +279,10 @@ class MMPCProblem:
         if flag not in DAQP_OPTIMAL:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
         nz, N = data.nz, self.horizon
-        with np.errstate(over="ignore", invalid="ignore"):  # non-finite fails the check
-            out = data.products @ z  # [Hz; Az; Tc]
-            Hz, Az, Tc = out[:nz], out[nz:-N], out[-N:]
-            cost = float(0.5 * (z @ Hz) + f @ z + const)
-            rows = np.concatenate([z, Az])
+        out = data.products @ z  # [Hz; Az; Tc]; a non-finite number fails the check
+        Hz, Az, Tc = out[:nz], out[nz:-N], out[-N:]
+        cost = float(0.5 * (z @ Hz) + f @ z + const)
+        rows = np.concatenate([z, Az])
         if not certify(data.H, f, data.A, lo, hi, z, lam, cost, Hz, rows).ok:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
         c = z[:N]
@@ -288,10 +290,11 @@ class MMPCProblem:
         pred = data.pred
         u = pred.Ux @ x0
         u += Tc
-        # |x_k| <= state_gain max(|x0|, |c|) and |S x_k| <= ‖S‖_1 max|x_k|: far from
-        # overflow the states are finite, and computed only if asked for
+        # x = [Φ Γ](x0, c) from the kept state map: |x_k| <= state_gain max(|x0|, |c|)
+        # and |S x_k| <= ‖S‖_1 max|x_k|, so far from overflow the states are finite and
+        # are computed only if asked for (step by step, without the map: computed now)
         size = max(float(np.abs(x0).max()), float(np.abs(c).max()))
-        if pred.state_gain * self._S_norm * size < _SAFE:
+        if pred.states is not None and pred.state_gain * self._S_norm * size < _SAFE:
             x = LazyStates(partial(pred.predict, x0.copy(), c))
         else:
             x = pred.predict(x0, c)
