@@ -132,7 +132,10 @@ class Prediction:
     :math:`S x_k = F_x x_0 + H c` at k = 1..N (None without a constraint point);
     ``Ex`` (n_s, n) and ``E`` (n_s, N) with :math:`x_{s,N} = E_x x_0 + E c`;
     ``states`` ((N+1) n, n + N) the map :math:`x = [\Phi\ \Gamma](x_0, c)`, or None when
-    it would exceed :data:`STATE_MAP_BYTES`; ``Bd`` (n, N) the input vectors.
+    it would exceed :data:`STATE_MAP_BYTES`; ``Bd`` (n, N) the input vectors;
+    ``state_gain`` the largest row sum :math:`\max_k \|[\Phi_k\ \Gamma_k]\|_\infty` of the
+    kept map (inf without it), so that every predicted state is at most ``state_gain``
+    times :math:`\max(\|x_0\|_\infty, \|c\|_\infty)` in magnitude.
     """
 
     K: np.ndarray
@@ -147,6 +150,7 @@ class Prediction:
     states: np.ndarray | None
     Bd: np.ndarray
     a: np.ndarray
+    state_gain: float
 
     def predict(self, x0: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Predicted states, shape (n, N + 1), along the stabilized loop."""
@@ -173,14 +177,15 @@ def riccati(a, Bd, Qw, R, PN):
     aa = np.outer(a, a)
     K = np.empty((N, n))
     r = np.empty(N)
+    diagonal = np.diag_indices(n)
     for i in range(N - 1, -1, -1):
         B = Bd[:, i]
         PB = P @ B
         r[i] = R + B @ PB
         g = a * PB  # Ã^T P B
         K[i] = -g / r[i]
-        P = aa * P - np.outer(g, g) / r[i]
-        P[np.diag_indices(n)] += Qw
+        P = aa * P - g[:, None] * (g / r[i])
+        P[diagonal] += Qw
         P = 0.5 * (P + P.T)
     return K, r, P
 
@@ -218,12 +223,13 @@ def prediction(
             states[k] = X
         U[k] = K[k] @ X
         U[k, n + k] += 1.0  # u_k = K_k x_k + c_k
-        X = a[:, None] * X + np.outer(Bd[:, k], U[k])
+        X = a[:, None] * X + Bd[:, k, None] * U[k]
         if S is not None:
             point[k] = S @ X  # S x_{k+1}
     if keep:
         states[N] = X
         states = states.reshape((N + 1) * n, n + N)
+        gain = float(np.abs(states).sum(axis=1).max())  # NaN if the map overflowed
     slow = slice(0, n_unstable)
     return Prediction(
         K=K,
@@ -238,4 +244,5 @@ def prediction(
         states=states,
         Bd=Bd,
         a=np.asarray(a, dtype=float),
+        state_gain=gain if keep else np.inf,
     )
