@@ -207,8 +207,16 @@ def test_the_autograder_zip_is_self_contained(assigned, tmp_path):
     clean["MPLBACKEND"] = "Agg"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, env=clean)
     py = venv / "bin" / "python"
+    # uv (a test dependency) installs the same requirements as pip would, in a fraction
+    # of the time; pip is the fallback where uv is missing.
+    uv = Path(sys.executable).with_name("uv")
+    installer = (
+        [str(uv), "pip", "install", "--quiet", "--python", str(py)]
+        if uv.exists()
+        else [str(py), "-m", "pip", "install", "-q", "--no-compile"]
+    )
     proc = subprocess.run(
-        [str(py), "-m", "pip", "install", "-q", "--no-compile", "jupyter_server", *pip],
+        [*installer, "jupyter_server", *pip],
         env=clean,
         cwd=tmp_path,
         capture_output=True,
