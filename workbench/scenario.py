@@ -367,7 +367,17 @@ class Scenario:
         self._check_output_feedback()
 
     def _check_plant_resolution(self) -> None:
-        n = check.integer_at_least("plant_resolution", self.plant_resolution, 2 * self.n_modes + 1)
+        try:
+            n = check.integer_at_least(
+                "plant_resolution", self.plant_resolution, 2 * self.n_modes + 1
+            )
+        except ValueError as err:  # the bound comes from n_modes: name both
+            if isinstance(err, TypeError):
+                raise
+            raise ValueError(
+                f"{err} (at least 2 n_modes + 1 for n_modes = {self.n_modes}: lower n_modes "
+                "or raise plant_resolution)"
+            ) from None
         if self.plant == "finite_element" and n > MAX_NODES:
             raise ValueError(
                 f"plant_resolution must be at most {MAX_NODES} nodes for the finite-element "
