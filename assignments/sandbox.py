@@ -249,6 +249,10 @@ def enter(private: str, readonly: set[str], protected: tuple[str, ...] = ()) -> 
     _mount(libc, "tmpfs", newroot, "tmpfs", MS_NOSUID | MS_NODEV, "size=16m,mode=755")
     for top in ("/bin", "/sbin", "/lib", "/lib32", "/lib64", "/libx32", "/usr"):
         _graft(libc, newroot, top)
+    # a private /tmp, before the read-only paths: the Python environment or the package
+    # may live below /tmp (a checkout there), and they are grafted on top of it
+    os.makedirs(newroot + "/tmp")
+    _mount(libc, "tmpfs", newroot + "/tmp", "tmpfs", MS_NOSUID | MS_NODEV, "size=512m,mode=1777")
     for path in (*ETC_FILES, *sorted(readonly)):
         _graft(libc, newroot, path)
     # the private folder, writable
@@ -266,8 +270,6 @@ def enter(private: str, readonly: set[str], protected: tuple[str, ...] = ()) -> 
         _mount(libc, "/dev/" + dev, newroot + "/dev/" + dev, None, MS_BIND)
     os.symlink("/proc/self/fd", newroot + "/dev/fd")
     _mount(libc, "tmpfs", newroot + "/dev/shm", "tmpfs", MS_NOSUID | MS_NODEV, "size=256m")
-    os.makedirs(newroot + "/tmp")
-    _mount(libc, "tmpfs", newroot + "/tmp", "tmpfs", MS_NOSUID | MS_NODEV, "size=512m,mode=1777")
     os.makedirs(newroot + "/proc")
     _mount(libc, "proc", newroot + "/proc", "proc", MS_NOSUID | MS_NODEV | MS_NOEXEC)
     # swap roots and forget the host's
