@@ -177,9 +177,9 @@ def array(name: str, value, shape: tuple[int, ...], allow_scalar: bool = False) 
     Booleans and strings are refused; with ``allow_scalar`` a single number is broadcast
     to ``shape``.
     """
-    want = "x".join(str(s) for s in shape) if shape else "scalar"
     arr = np.asarray(value) if not isinstance(value, str | bytes) else None
     if arr is None or arr.dtype == object or arr.dtype.kind not in "iuf":
+        want = "x".join(str(s) for s in shape) if shape else "scalar"
         kind = "strings" if arr is not None and arr.dtype.kind in "USO" else None
         if arr is not None and arr.dtype.kind == "b":
             kind = "booleans"
@@ -192,7 +192,7 @@ def array(name: str, value, shape: tuple[int, ...], allow_scalar: bool = False) 
         arr = np.full(shape, float(arr))
     if arr.shape != tuple(shape):
         raise ValueError(f"{name} must have shape {tuple(shape)}, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite, got non-finite entries")
     return arr
 

@@ -180,21 +180,17 @@ def _run(mpc, plant, x0_profile, T, schedule, progress, decisions, n_grid, fast,
 
     modes = np.empty((n, T + 1))
     estimate = np.empty((n, T + 1))
-    value = np.empty(T + 1)
-    norm = np.empty(T + 1)
+    states = np.empty((T + 1, plant.dim))  # read out after the loop, all at once
     u = np.empty(T)
     position = np.empty(T)
     slack = np.zeros(T)
     status: list[str] = []
-    z = np.linspace(0.0, model.pde.length, n_grid)
-    profile = np.empty((T + 1, n_grid))
 
     s = plant.initial_state(x0_profile)
     u_prev, plan, plan_age = 0.0, None, 0
     for i in tqdm(range(T), desc="closed loop", disable=not progress, leave=False):
-        x = plant.modal_coordinates(s, n)
-        modes[:, i], value[i], norm[i] = x, plant.point_value(s, zeta_c), plant.l2_norm(s)
-        profile[i] = plant.profile(s, z)
+        states[i] = s
+        x = modes[:, i] = plant.modal_coordinates(s, n)
         if feedback is not None:  # output feedback: the controller gets the estimate
             x = feedback.estimate(plant, s, u_prev, position[i - 1] if i else None)
         estimate[:, i] = x
@@ -216,18 +212,17 @@ def _run(mpc, plant, x0_profile, T, schedule, progress, decisions, n_grid, fast,
         position[i] = path[0]
         s = plant.step(s, u[i], position[i])
         u_prev = u[i]
-    modes[:, T], value[T], norm[T] = (
-        plant.modal_coordinates(s, n),
-        plant.point_value(s, zeta_c),
-        plant.l2_norm(s),
-    )
-    profile[T] = plant.profile(s, z)
+    states[T] = s
+    modes[:, T] = plant.modal_coordinates(s, n)
     if feedback is None:
         estimate[:, T] = modes[:, T]
         measurements = np.empty((0, T + 1))
     else:
         estimate[:, T] = feedback.estimate(plant, s, u[T - 1], position[T - 1])
         measurements = np.array(feedback.measurements).T
+    z = np.linspace(0.0, model.pde.length, n_grid)
+    value, norm = plant.point_value(states, zeta_c), plant.l2_norm(states)
+    profile = plant.profile(states, z).T
     cost = float(np.sum(Q * norm[:T] ** 2 + R * u**2))
     return History(
         t=np.arange(T + 1) * model.dt,

@@ -155,17 +155,24 @@ class ReactionDiffusion:
 
         Booleans and strings are refused (:class:`~workbench.errors.ArgumentTypeError`).
         """
+        if type(q) is float or type(q) is np.float64:  # the common case, checked cheaply
+            if 0.0 <= q <= self.length:  # False for NaN and for infinities
+                return np.array(q, dtype=float)
         arr = None if isinstance(q, str | bytes) else np.asarray(q)
         if arr is None or arr.dtype.kind not in "iuf":
             raise ArgumentTypeError(
                 f"{name} must be real numbers in [0, {self.length:g}], got {q!r}"
             )
         arr = arr.astype(float)
-        if not np.all(np.isfinite(arr)):
+        if not np.isfinite(arr).all():
             raise ValueError(f"{name} must be finite, got {q!r}")
-        if np.any(arr < 0.0) or np.any(arr > self.length):
+        if (arr < 0.0).any() or (arr > self.length).any():
             raise ValueError(f"{name} must lie in the domain [0, {self.length:g}], got {q!r}")
         return arr
+
+
+#: Positions whose :meth:`ModalModel.B` a model keeps.
+_B_CACHE_SIZE = 512
 
 
 def check_project_budget(n_modes: int) -> int:
@@ -402,9 +409,25 @@ class ModalModel:
         r"""Discrete input vectors :math:`\tilde{B}(q) = \frac{e^{\lambda h}-1}{\lambda} B(q)`.
 
         Shape (n,) for a scalar ``q``; (n, len(q)) for a sequence, one column per step.
+        A scalar's vector is kept (read-only) for the next call at the same position:
+        a closed loop asks for the same few positions at every step.
         """
+        if type(q) is float or type(q) is np.float64:
+            cache = self._B_of_position
+            B = cache.get(q)
+            if B is None:
+                B = _frozen((self.input_vector(q) * self.input_gain).T)
+                if len(cache) >= _B_CACHE_SIZE:
+                    cache.pop(next(iter(cache)))  # the oldest
+                cache[q] = B
+            return B
         Bq = self.input_vector(q)
         return (Bq * self.input_gain).T
+
+    @cached_property
+    def _B_of_position(self) -> dict:
+        """The cache of :meth:`B` for single positions (see there)."""
+        return {}
 
     def step(self, x: np.ndarray, u: float, q: float) -> np.ndarray:
         r"""One exact ZOH step :math:`x^+ = \tilde{A} x + \tilde{B}(q)\,u` from ``x`` (n,).

@@ -28,7 +28,7 @@ def state(mpc, x0) -> np.ndarray:
         raise ValueError(
             f"x0 must have shape ({n},), one coordinate per mode, got shape {arr.shape}"
         )
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError("x0 must be finite")
     return arr
 

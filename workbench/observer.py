@@ -165,13 +165,13 @@ class Observer:
     def _x(self, name: str, x) -> np.ndarray:
         arr = np.asarray(x, dtype=float)
         n = self.model.n_modes
-        if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        if arr.shape != (n,) or not np.isfinite(arr).all():
             raise ValueError(f"{name} must be {n} finite modal coordinates, got {x!r}")
         return arr
 
     def _y(self, y) -> np.ndarray:
         arr = np.atleast_1d(np.asarray(y, dtype=float))
-        if arr.shape != (self.n_sensors,) or not np.all(np.isfinite(arr)):
+        if arr.shape != (self.n_sensors,) or not np.isfinite(arr).all():
             raise ValueError(f"y must be {self.n_sensors} finite readings, got {y!r}")
         return arr
 
@@ -196,7 +196,9 @@ class Observer:
         with the actuator at ``position`` :math:`q_{i-1}`, and the new reading
         :math:`y(i)`, return the next estimate :math:`\hat x(i|i)` (predict, then correct).
         """
-        return self.correct(self.predict(x_hat, u, position), y)
+        x, u, y = self._x("x_hat", x_hat), check.finite("u", u), self._y(y)
+        x_pred = self.model.step(x, u, position)  # predict
+        return x_pred + self.gain @ (y - self.C @ x_pred)  # correct
 
     def nis(self, innovation) -> float:
         r"""Normalized innovation squared :math:`\nu^T S^{-1} \nu` (χ² with m d.o.f.)."""

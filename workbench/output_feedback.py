@@ -133,14 +133,22 @@ class OutputFeedback:
         self.measurements: list[np.ndarray] = []
         self._sensors = np.array(observer.sensors)
         self._x_hat: np.ndarray | None = None
+        self._reader: tuple | None = None  # (plant, R): see _reading_matrix
 
     def read(self, plant, s: np.ndarray) -> np.ndarray:
         """The noisy readings of the plant state ``s`` at the sensors, shape (m,)."""
-        y = np.atleast_1d(plant.profile(s, self._sensors)).astype(float)
+        y = self._reading_matrix(plant) @ s
         if self.sigma > 0.0:
             y = y + self.sigma * self.rng.standard_normal(y.size)
         self.measurements.append(y)
         return y
+
+    def _reading_matrix(self, plant) -> np.ndarray:
+        """The rows R with R s = the plant's profile at the sensors (linear in s), kept."""
+        if self._reader is None or self._reader[0] is not plant:
+            R = np.atleast_2d(plant.profile(np.eye(plant.dim), self._sensors))
+            self._reader = (plant, R)
+        return self._reader[1]
 
     def estimate(self, plant, s: np.ndarray, u_prev: float, q_prev: float | None) -> np.ndarray:
         r"""Read the plant and return :math:`\hat x(i|i)`.

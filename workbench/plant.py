@@ -63,6 +63,7 @@ Units as in :mod:`workbench.galerkin`: positions in length units, times in time 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from functools import cached_property
 
@@ -234,10 +235,12 @@ class FiniteElementPlant(_Plant):
         return sla.cho_factor(self._free_matrices()[0])
 
     def _step(self, s: np.ndarray, u: float, q: float) -> np.ndarray:
-        left, theta = _locate(np.array([q]), self.n_nodes, self.pde.length)
-        j, th = int(left[0]), float(theta[0])
-        load = (1.0 - th) * self._G_columns[j] + th * self._G_columns[j + 1]
-        return self._E @ s + u * load
+        # the element holding q and q's local coordinate th in it, as in _locate
+        r = q * (self.n_nodes - 1) / self.pde.length
+        j = min(max(math.floor(r), 0), self.n_nodes - 2)
+        th = r - j
+        G = self._G_columns
+        return self._E @ s + (u * (1.0 - th)) * G[j] + (u * th) * G[j + 1]
 
     def _projection(self, n_modes: int) -> np.ndarray:
         r"""Exact :math:`P_{nj} = \int_0^l \phi_n \psi_j\,d\zeta`, shape (n_modes, N).
