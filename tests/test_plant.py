@@ -135,9 +135,10 @@ def p1_by_elements(N, length):
 
 
 @pytest.mark.parametrize("boundary", ["neumann", "dirichlet"])
-@pytest.mark.parametrize("integrator", ["eigh", "expm"])
-def test_fe_step_is_the_exact_exponential_of_the_semi_discrete_system(boundary, integrator):
-    N, length = 31, 1.3
+@pytest.mark.parametrize(("integrator", "N"), [("eigh", 31), ("expm", 31), ("eigh", 201)])
+def test_fe_step_is_the_exact_exponential_of_the_semi_discrete_system(boundary, integrator, N):
+    """At 201 nodes "eigh" drops most modes (they decay below 1e-30 in one step)."""
+    length = 1.3
     pde = ReactionDiffusion(KAPPA, ETA, length, boundary)
     plant = FiniteElementPlant(pde, DT, N, integrator=integrator)
     M, K = p1_by_elements(N, length)

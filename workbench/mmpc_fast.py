@@ -87,16 +87,16 @@ def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None) -> Certificate:
     Every residual is one vector operation: no loop over rows.
     """
     nz = z.size
-    if not (math.isfinite(cost) and np.isfinite(z).all() and np.isfinite(lam).all()):
+    if not math.isfinite(cost):
         return Certificate(np.inf, np.inf, np.inf)
     Hz = H @ z if Hz is None else Hz
     rows = np.concatenate([z, A @ z]) if rows is None else rows
-    At_lam = lam[nz:] @ A  # A^T λ_A
-    At_lam += lam[:nz]  # [I; A]^T λ
-    grad = Hz + f
-    grad += At_lam
-    scale = 1.0 + np.abs(np.concatenate([Hz, f, At_lam])).max()
-    stationarity = float(np.abs(grad).max() / scale)
+    terms = np.empty((3, nz))  # the three terms of the gradient of the Lagrangian
+    terms[0], terms[1] = Hz, f
+    np.matmul(lam[nz:], A, out=terms[2])  # A^T λ_A
+    terms[2] += lam[:nz]  # [I; A]^T λ
+    scale = 1.0 + np.abs(terms).max()
+    stationarity = float(np.abs(terms.sum(axis=0)).max() / scale)  # NaN unless z, λ finite
     # Both sides at once: row 0 of `bound` holds the lower bounds, row 1 the upper ones.
     # An infinite bound becomes _BIG: never violated, and a multiplier on it makes the gap
     # astronomically large (dual infeasible) instead of NaN.
@@ -108,7 +108,7 @@ def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None) -> Certificate:
     # λ⁻ = max(-λ, 0) pairs with the lower bound, λ⁺ = max(λ, 0) with the upper one
     multiplier = np.maximum(-_SIDES * lam, 0.0)
     gap = float(np.vdot(multiplier, np.abs(margin))) / (1.0 + abs(cost))
-    return Certificate(stationarity, primal, gap if math.isfinite(gap) else np.inf)
+    return Certificate(*(r if math.isfinite(r) else np.inf for r in (stationarity, primal, gap)))
 
 
 #: The signs of the two sides of a row: +1 for the lower bound, -1 for the upper one.

@@ -37,7 +37,9 @@ either:
       \exp\!\left(h \begin{bmatrix} A & M^{-1} \\ 0 & 0 \end{bmatrix}\right)
         = \begin{bmatrix} e^{A h} & \int_0^h e^{A s} ds\, M^{-1} \\ 0 & I \end{bmatrix}.
 
-  A step is then one dense mat-vec plus two columns for the hat-function load.
+  A step is then one dense mat-vec (``"expm"``), or two thin ones without the modes
+  that decay below 1e-30 within the step (``"eigh"``), plus two columns for the
+  hat-function load.
 
 * :class:`ModalPlant` — the same modal model as the controller, with many more modes
   (200 by default). It shares the exact eigenfunctions with the controller's model, so it
@@ -84,6 +86,9 @@ from .galerkin import (
 from .plant_interface import PlantRun, _Plant, _readonly
 
 INTEGRATORS = ("eigh", "expm")
+#: A finite-element mode with :math:`e^{\lambda h}` below this vanishes within one step
+#: (``"eigh"``; see :meth:`FiniteElementPlant._decaying_factors`).
+DECAYED = 1e-30
 MIN_NODES = 5
 MAX_NODES = 2001
 
@@ -146,7 +151,8 @@ class FiniteElementPlant(_Plant):
         else:
             self.free = np.arange(self.n_nodes)
         E, G = self._propagators()
-        self._E = _readonly(E)
+        self._E = None if E is None else _readonly(E)
+        self._E_factors = self._decaying_factors() if E is None else None
         # Rows of G^T are the columns of G, contiguous: the load picks two of them.
         self._G_columns = _readonly(np.ascontiguousarray(G.T))
         self._projections: dict[int, np.ndarray] = {}
@@ -168,27 +174,49 @@ class FiniteElementPlant(_Plant):
         M, K = self._free_matrices()
         return sla.eigh(K, M)
 
-    def _propagators(self) -> tuple[np.ndarray, np.ndarray]:
-        r"""Embed :math:`e^{Ah}` and :math:`\Gamma M^{-1}` on the free nodes in (N, N) arrays."""
-        if self.integrator == "eigh":
-            E_f, G_f = self._propagators_eigh()
-        else:
-            E_f, G_f = self._propagators_expm()
-        E = np.zeros((self.n_nodes, self.n_nodes))
-        G = np.zeros_like(E)
+    def _propagators(self) -> tuple[np.ndarray | None, np.ndarray]:
+        r"""Embed :math:`e^{Ah}` and :math:`\Gamma M^{-1}` on the free nodes in (N, N) arrays.
+
+        With ``"eigh"`` :math:`e^{Ah}` is not formed (None): :meth:`_decaying_factors`
+        keeps it as thin factors instead.
+        """
         idx = np.ix_(self.free, self.free)
+        G = np.zeros((self.n_nodes, self.n_nodes))
+        if self.integrator == "eigh":
+            G[idx] = self._propagators_eigh()
+            return None, G
+        E_f, G_f = self._propagators_expm()
+        E = np.zeros_like(G)
         E[idx], G[idx] = E_f, G_f
         return E, G
 
-    def _propagators_eigh(self) -> tuple[np.ndarray, np.ndarray]:
-        r"""With :math:`V^T M V = I`: :math:`e^{Ah} = V e^{\Lambda h} V^T M` and
-        :math:`\Gamma M^{-1} = V\,\frac{e^{\Lambda h} - 1}{\Lambda}\,V^T`."""
-        M, _ = self._free_matrices()
+    def _propagators_eigh(self) -> np.ndarray:
+        r"""With :math:`V^T M V = I`: :math:`\Gamma M^{-1} = V\,\frac{e^{\Lambda h} - 1}
+        {\Lambda}\,V^T` (and :math:`e^{Ah} = V e^{\Lambda h} V^T M`, see
+        :meth:`_decaying_factors`)."""
         mu, V = self._pencil
         lam = self.pde.eta - self.pde.kappa * mu
-        E = (V * np.exp(lam * self.dt)) @ (V.T @ M)
-        G = (V * zoh_factor(lam, self.dt)) @ V.T
-        return E, G
+        return (V * zoh_factor(lam, self.dt)) @ V.T
+
+    def _decaying_factors(self) -> tuple[np.ndarray, np.ndarray]:
+        r""":math:`e^{Ah} = V e^{\Lambda h} V^T M` without the modes that vanish in one step.
+
+        A mode with :math:`e^{\lambda h} <` :data:`DECAYED` (1e-30) carries less than
+        1e-30 of the state into the next one, far below rounding, so it is dropped:
+        :math:`e^{Ah} = L R` with :math:`L = V_r e^{\Lambda_r h}` (N, r) and
+        :math:`R = V_r^T M` (r, N), embedded on the free nodes. At the paper's values
+        (401 nodes, :math:`\kappa = 0.15`, h = 0.016) r = 54 of 401, so a step is two
+        thin mat-vecs instead of one (401, 401) one, and the loop's cache keeps the MPC.
+        """
+        M, _ = self._free_matrices()
+        mu, V = self._pencil
+        e = np.exp((self.pde.eta - self.pde.kappa * mu) * self.dt)
+        keep = e >= DECAYED
+        L = np.zeros((self.n_nodes, int(keep.sum())))
+        R = np.zeros((L.shape[1], self.n_nodes))
+        L[self.free] = V[:, keep] * e[keep]
+        R[:, self.free] = V[:, keep].T @ M
+        return _readonly(L), _readonly(R)
 
     def _propagators_expm(self) -> tuple[np.ndarray, np.ndarray]:
         """Top blocks of the exponential of the augmented matrix (no inverse of A)."""
@@ -240,7 +268,12 @@ class FiniteElementPlant(_Plant):
         j = min(max(math.floor(r), 0), self.n_nodes - 2)
         th = r - j
         G = self._G_columns
-        return self._E @ s + (u * (1.0 - th)) * G[j] + (u * th) * G[j + 1]
+        if self._E is None:
+            L, R = self._E_factors
+            Es = L @ (R @ s)
+        else:
+            Es = self._E @ s
+        return Es + (u * (1.0 - th)) * G[j] + (u * th) * G[j + 1]
 
     def _projection(self, n_modes: int) -> np.ndarray:
         r"""Exact :math:`P_{nj} = \int_0^l \phi_n \psi_j\,d\zeta`, shape (n_modes, N).
