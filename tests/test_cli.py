@@ -163,14 +163,14 @@ def test_an_internal_error_prints_one_line_and_points_at_debug(tmp_path, capsys,
     def broken(*args, **kwargs):
         raise RuntimeError("something inside broke")
 
-    monkeypatch.setattr(report, "run_study", broken)
+    monkeypatch.setattr(report, "assemble", broken)  # after the loops and the DMOC figures
     out = tmp_path / "o"
     argv = ["reproduce", "--out", str(out), "--steps", "2", "--no-progress"]
     assert main(argv) == 1
     err = capsys.readouterr().err
     assert "--debug" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert [p.name for p in out.iterdir()] == [".workbench.lock"]  # nothing half-written
-    monkeypatch.setattr(report, "write_dmoc_figures", broken)  # fail sooner this time
+    monkeypatch.setattr(report, "prepared", broken)  # fail sooner this time
     assert main([*argv, "--debug"]) == 1
     assert "Traceback" in capsys.readouterr().err
 

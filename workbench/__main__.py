@@ -86,6 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--scenario", help="load the scenario from a TOML file")
     rep.add_argument("--save-scenario", help="also write the scenario used as TOML")
+    rep.add_argument(
+        "--jobs",
+        default=None,
+        help="worker processes for the closed loops and the figures (default: the cores "
+        "this process may use; 1 runs everything in this process)",
+    )
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     rep.add_argument(
         "--debug", action="store_true", help="show the traceback of an internal error"
@@ -195,8 +201,25 @@ def check_solvers(sc: Scenario) -> None:
         raise BadInput("DMOC needs the CLARABEL solver, which is not installed")
 
 
-def check_feasible_start(sc: Scenario) -> None:
-    """Solve the first MPC once, with the arm at its start; refuse an infeasible start."""
+def _jobs(text: str | None) -> int:
+    from .parallel import default_jobs
+
+    if text is None:
+        return default_jobs()
+    try:
+        jobs = int(text)
+    except ValueError:
+        jobs = 0
+    if jobs < 1:
+        raise BadInput(f"--jobs must be a whole number >= 1, got {text!r}")
+    return jobs
+
+
+def check_feasible_start(sc: Scenario):
+    """Solve the first MPC once, with the arm at its start; refuse an infeasible start.
+
+    Returns the scenario's :class:`~workbench.policy.Study`, which the run re-uses.
+    """
     from .policy import Study
 
     study = Study(sc)
@@ -216,10 +239,14 @@ def check_feasible_start(sc: Scenario) -> None:
             "--x-bounds, lengthen --horizon, soften the constraint (--slack-weight), or "
             "start where the actuator reaches every unstable mode (Remark 1)"
         )
+    return study
 
 
-def preflight(args: argparse.Namespace) -> tuple[Scenario, int]:
-    """Everything the run needs, checked before the first file is written."""
+def preflight(args: argparse.Namespace) -> tuple:
+    """Everything the run needs, checked before the first file is written.
+
+    Returns the scenario, the steps, the worker processes and the built study.
+    """
     from .outputs import check_output_folder
 
     sc = scenario_from_args(args)
@@ -233,28 +260,45 @@ def preflight(args: argparse.Namespace) -> tuple[Scenario, int]:
                 raise BadInput(f"--save-scenario {args.save_scenario!r} is a folder")
     except ValueError as err:
         raise BadInput(str(err)) from None
-    check_feasible_start(sc)
-    return sc, steps
+    jobs = _jobs(args.jobs)
+    return sc, steps, jobs, check_feasible_start(sc)
 
 
-def reproduce(sc: Scenario, out: Path, steps: int, progress: bool = True) -> list[Path]:
+def reproduce(
+    sc: Scenario, out: Path, steps: int, progress: bool = True, jobs: int = 1, study=None
+) -> list[Path]:
     """Run the study for ``sc`` and write every figure and the summary into ``out``.
+
+    The closed loops and the figures are independent pieces of work: ``jobs`` forked
+    workers do them (:mod:`workbench.parallel`); the DMOC figures while the loops run,
+    the study's figures once the loops are done. ``study`` is the scenario's
+    :class:`~workbench.policy.Study` if :func:`preflight` built it.
 
     The files are rendered into a staging folder inside ``out`` and appear together at
     the end (:class:`~workbench.outputs.RunFolder`), the summary last. The summary lists
     every file with its SHA-256, the scenario, the workbench version and the time.
     """
     from . import __version__, report
-    from .outputs import RunFolder, file_entries, save_figure
+    from .outputs import RunFolder, file_entries
+    from .parallel import WorkerPool
+    from .policy import Study
 
-    with RunFolder(out) as run:
+    study = report.prepared(Study(sc) if study is None else study)
+    with RunFolder(out) as run, WorkerPool(jobs, study=study) as pool:
         stage = run.staging
-        report.write_dmoc_figures(sc, stage)
-        result = report.run_study(sc, steps=steps, progress=progress)
+        figures = [
+            pool.submit(report.render_dmoc_figure, name, run.staged(name), sc)
+            for name in report.DMOC_FIGURES
+        ]
+        loops = {r: pool.submit(report.study_run, r, steps) for r in report.study_runs(sc)}
+        result = report.assemble(sc, steps, report.collect(loops, progress))
         summary = report.comparison(result)
-        figures = report.study_figures(result, summary)
-        for name, fig in figures.items():
-            save_figure(fig, run.staged(name), dpi=120)
+        figures += [
+            pool.submit(report.render_study_figure, name, run.staged(name), result, summary)
+            for name in report.STUDY_FIGURES
+        ]
+        for future in figures:
+            future.result()
         summary["run"] = {
             "version": __version__,
             "time": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
@@ -282,10 +326,12 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         try:
-            sc, steps = preflight(args)
+            sc, steps, jobs, study = preflight(args)
         except BadInput as err:
             rep.error(" ".join(str(err).split()))
-        written = reproduce(sc, Path(args.out), steps, progress=not args.no_progress)
+        written = reproduce(
+            sc, Path(args.out), steps, progress=not args.no_progress, jobs=jobs, study=study
+        )
         if args.save_scenario is not None:
             sc.save(args.save_scenario)
     except KeyboardInterrupt:

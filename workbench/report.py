@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from concurrent.futures import as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -34,6 +35,7 @@ from tqdm.auto import tqdm
 from .closed_loop import History
 from .dmoc import Arm, build_dmoc, energy, integrate
 from .errors import SolveError
+from .parallel import WorkerPool, inherited
 from .policy import Study, simulate
 from .reference.arm import euler, min_energy_transfer
 from .scenario import Scenario
@@ -75,49 +77,102 @@ def _study_at(base: Study, start: float) -> Study:
 
 
 def run_study(
-    scenario: Scenario, steps: int = 250, progress: bool = False, fair: bool = True
+    scenario: Scenario,
+    steps: int = 250,
+    progress: bool = False,
+    fair: bool = True,
+    jobs: int = 1,
+    study: Study | None = None,
 ) -> StudyResult:
     """Run the switching policy and every fixed position for ``steps`` samples.
 
     With ``fair`` (the default) the switching policy also runs from every other
     prespecified position, so that each start position has its switching run and its
-    fixed run (:attr:`StudyResult.from_start`).
+    fixed run (:attr:`StudyResult.from_start`). The runs are independent: ``jobs`` > 1
+    runs them in that many forked workers (:mod:`workbench.parallel`). ``study`` is the
+    scenario's :class:`~workbench.policy.Study` if one is built already.
     """
-    study = Study(scenario)
+    study = Study(scenario) if study is None else study
+    with WorkerPool(jobs, study=prepared(study)) as pool:
+        futures = {run: pool.submit(study_run, run, steps) for run in study_runs(scenario, fair)}
+        runs = collect(futures, progress)
+    return assemble(scenario, steps, runs, fair)
+
+
+def prepared(study: Study) -> Study:
+    """``study`` with its model, MPC, plant and transfer table built (before a fork)."""
+    for name in ("model", "mpc", "plant", "table"):
+        getattr(study, name)
+    return study
+
+
+def study_runs(scenario: Scenario, fair: bool = True) -> list[tuple]:
+    """The closed loops of a study: ``("switching",)``, ``("fixed", p)``, ``("from", p)``
+    for the fair comparison and, with sensors, ``("reference", name)``."""
     p0 = scenario.start_position
-    others = [p for p in scenario.positions if p != p0] if fair else []
-    runs = ["switching", *scenario.positions, *(("from", p) for p in others)]
-    bar = tqdm(runs, desc="paper study", disable=not progress)
-    switching, fixed, from_start, failed = None, {}, {}, {}
-    for run in bar:
-        if run == "switching":
-            bar.set_postfix_str(f"switching from {p0:g}")
-            switching = simulate(scenario, steps, "switching", study=study)
-        elif isinstance(run, tuple):
-            bar.set_postfix_str(f"switching from {run[1]:g}")
-            s = _study_at(study, run[1])
-            from_start[run[1]] = simulate(s.scenario, steps, "switching", study=s)
-        elif not scenario.sensors:
-            bar.set_postfix_str(f"fixed at {run:g}")
-            fixed[run] = simulate(scenario, steps, "fixed", position=run, study=study)
-        else:
-            bar.set_postfix_str(f"fixed at {run:g}")
-            # From an estimate, a mode the actuator cannot reach is never exactly zero, so
-            # the terminal equality (29f) may fail at every step (Remark 1 meets noise).
-            try:
-                fixed[run] = simulate(scenario, steps, "fixed", position=run, study=study)
-            except SolveError as err:
-                failed[run] = str(err)
+    runs = [("switching",), *(("fixed", p) for p in scenario.positions)]
     if fair:
-        from_start[p0] = switching
-        from_start = {p: from_start[p] for p in scenario.positions}
-    references = {}
+        runs += [("from", p) for p in scenario.positions if p != p0]
     if scenario.sensors:
+        runs += [("reference", name) for name in reference_scenarios(scenario)]
+    return runs
+
+
+def study_run(run: tuple, steps: int) -> History | str:
+    """One run of :func:`study_runs` on the :func:`~workbench.parallel.inherited` study.
+
+    A fixed run under output feedback that has no feasible MPC plan returns why, as a
+    string: from an estimate, a mode the actuator cannot reach is never exactly zero, so
+    the terminal equality (29f) may fail at every step (Remark 1 meets noise).
+    """
+    study = inherited("study")
+    sc = study.scenario
+    kind = run[0]
+    if kind == "switching":
+        return simulate(sc, steps, "switching", study=study)
+    if kind == "from":
+        s = _study_at(study, run[1])
+        return simulate(s.scenario, steps, "switching", study=s)
+    if kind == "reference":
         from .output_feedback import study_with_table
 
-        for name, sc in reference_scenarios(scenario).items():
-            ref = study_with_table(sc, study.table)  # the same DMOC transfers
-            references[name] = simulate(sc, steps, "switching", study=ref)
+        ref_sc = reference_scenarios(sc)[run[1]]
+        ref = study_with_table(ref_sc, study.table)  # the same DMOC transfers
+        return simulate(ref_sc, steps, "switching", study=ref)
+    try:
+        return simulate(sc, steps, "fixed", position=run[1], study=study)
+    except SolveError as err:
+        if not sc.sensors:
+            raise
+        return str(err)
+
+
+def collect(futures: dict, progress: bool) -> dict:
+    """The results of ``futures`` (a dict of futures), with a progress bar."""
+    bar = tqdm(total=len(futures), desc="paper study", disable=not progress)
+    with bar:
+        for future in as_completed(futures.values()):
+            future.result()  # a failed run raises here, at once
+            bar.update()
+    return {key: future.result() for key, future in futures.items()}
+
+
+def assemble(scenario: Scenario, steps: int, runs: dict, fair: bool = True) -> StudyResult:
+    """The :class:`StudyResult` of the runs of :func:`study_runs`, by run."""
+    switching = runs[("switching",)]
+    fixed, failed, from_start, references = {}, {}, {}, {}
+    for run, hist in runs.items():
+        if run[0] == "fixed" and isinstance(hist, str):
+            failed[run[1]] = hist
+        elif run[0] == "fixed":
+            fixed[run[1]] = hist
+        elif run[0] == "from":
+            from_start[run[1]] = hist
+        elif run[0] == "reference":
+            references[run[1]] = hist
+    if fair:
+        from_start[scenario.start_position] = switching
+        from_start = {p: from_start[p] for p in scenario.positions}
     return StudyResult(scenario, steps, switching, fixed, from_start, failed, references)
 
 
@@ -259,26 +314,71 @@ def binding_run(result: StudyResult) -> tuple[str, History] | None:
     return (f"actuator fixed at {p:g}", h) if np.max(h.slack) > 0 else None
 
 
-def study_figures(result: StudyResult, summary: dict, log: bool = True) -> dict:
-    """Figs. 3–5, the constraint and the comparison of a study, by their file names."""
+#: The study's figures, by file name (:func:`study_figure`).
+STUDY_FIGURES = (
+    "fig3_profile.png", "fig4_input.png", "fig5_arm.png", "constraint.png", "comparison.png"
+)  # fmt: skip
+#: The figures of the DMOC part, by file name (:func:`dmoc_figure`).
+DMOC_FIGURES = ("fig2_dmoc_transfer.png", "dmoc_energy.png")
+
+
+def study_figure(name: str, result: StudyResult, summary: dict, log: bool = True):
+    """One of :data:`STUDY_FIGURES` (Figs. 3–5, the constraint, the comparison) of a study."""
     from .plots import study as plots
 
     sc, h = result.scenario, result.switching
-    binding = binding_run(result)
-    return {
-        "fig3_profile.png": plots.plot_profile(h),
-        "fig4_input.png": plots.plot_input(h, sc.u_bounds),
-        "fig5_arm.png": plots.plot_arm(h, sc.positions),
-        "constraint.png": plots.plot_constraint(
+    if name == "fig3_profile.png":
+        return plots.plot_profile(h)
+    if name == "fig4_input.png":
+        return plots.plot_input(h, sc.u_bounds)
+    if name == "fig5_arm.png":
+        return plots.plot_arm(h, sc.positions)
+    if name == "constraint.png":
+        binding = binding_run(result)
+        return plots.plot_constraint(
             h,
             sc.x_bounds,
             sc.constraint_point,
             label=f"switching policy from {sc.start_position:g}",
             binding=binding[1] if binding else None,
             binding_label=binding[0] if binding else "",
-        ),
-        "comparison.png": plots.plot_comparison(summary, log=log),
-    }
+        )
+    if name == "comparison.png":
+        return plots.plot_comparison(summary, log=log)
+    raise ValueError(f"name must be one of {STUDY_FIGURES}, got {name!r}")
+
+
+def study_figures(result: StudyResult, summary: dict, log: bool = True) -> dict:
+    """Figs. 3–5, the constraint and the comparison of a study, by their file names."""
+    return {name: study_figure(name, result, summary, log) for name in STUDY_FIGURES}
+
+
+def dmoc_figure(name: str, scenario: Scenario):
+    """One of :data:`DMOC_FIGURES`: :func:`fig2_transfer` or :func:`energy_figure`."""
+    if name == "fig2_dmoc_transfer.png":
+        return fig2_transfer(scenario)
+    if name == "dmoc_energy.png":
+        return energy_figure()
+    raise ValueError(f"name must be one of {DMOC_FIGURES}, got {name!r}")
+
+
+def save_png(fig, path: Path) -> Path:
+    """Write ``fig`` as a slide-sized PNG (1280 px wide), atomically; close it."""
+    from .outputs import save_figure
+    from .plots.style import SLIDE_DPI
+
+    # zlib level 1: a third of the default's time for files about 25 % larger
+    return save_figure(fig, path, dpi=SLIDE_DPI, pil_kwargs={"compress_level": 1})
+
+
+def render_study_figure(name: str, path: Path, result: StudyResult, summary: dict) -> Path:
+    """Build :func:`study_figure` ``name`` and :func:`save_png` it (a pool task)."""
+    return save_png(study_figure(name, result, summary), path)
+
+
+def render_dmoc_figure(name: str, path: Path, scenario: Scenario) -> Path:
+    """Build :func:`dmoc_figure` ``name`` and :func:`save_png` it (a pool task)."""
+    return save_png(dmoc_figure(name, scenario), path)
 
 
 #: Transfer-cost weights for the "what if" table of the first decision.
@@ -399,9 +499,4 @@ def energy_figure():
 
 def write_dmoc_figures(scenario: Scenario, out: Path) -> list[Path]:
     """Write :func:`fig2_transfer` and :func:`energy_figure` as PNGs into ``out``, atomically."""
-    from .outputs import save_figure
-
-    paths = [out / "fig2_dmoc_transfer.png", out / "dmoc_energy.png"]
-    for fig, path in zip((fig2_transfer(scenario), energy_figure()), paths, strict=True):
-        save_figure(fig, path, dpi=120)
-    return paths
+    return [render_dmoc_figure(name, out / name, scenario) for name in DMOC_FIGURES]
