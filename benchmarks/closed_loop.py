@@ -19,6 +19,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import numpy as np  # noqa: E402
+
 import workbench as wb  # noqa: E402
 from workbench.policy import Study, simulate  # noqa: E402
 
@@ -30,7 +32,7 @@ class Timed:
 
     def __init__(self, obj, name: str) -> None:
         self.obj, self.name, self.inner = obj, name, getattr(obj, name)
-        self.seconds, self.calls = 0.0, 0
+        self.seconds, self.calls, self.times = 0.0, 0, []
         setattr(obj, name, self)
 
     def __call__(self, *args, **kwargs):
@@ -38,11 +40,12 @@ class Timed:
         try:
             return self.inner(*args, **kwargs)
         finally:
-            self.seconds += time.perf_counter() - t0
+            self.times.append(time.perf_counter() - t0)
+            self.seconds += self.times[-1]
             self.calls += 1
 
     def reset(self) -> None:
-        self.seconds, self.calls = 0.0, 0
+        self.seconds, self.calls, self.times = 0.0, 0, []
 
 
 def clock(fn):
@@ -66,26 +69,40 @@ def main() -> None:
     simulate(sc, 5, "switching", study=study)  # warm caches (first DAQP call, imports)
     solve.reset(), step.reset()
     fixed, t_fixed = clock(lambda: simulate(sc, STEPS, "fixed", study=study))
-    n_fixed = solve.calls
+    n_fixed, fixed_solves = solve.calls, np.array(solve.times)
     solve.reset(), step.reset()
     hist, t_switch = clock(lambda: simulate(sc, STEPS, "switching", study=study))
+    switch_solves, n_steps, t_steps = np.array(solve.times), step.calls, step.seconds
+    solve.reset()
+    t_again = clock(lambda: simulate(sc, STEPS, "switching", study=study))[1]
+    again_solves = np.array(solve.times)
 
     print("\nswitching closed loop")
     print(f"  total                        {1e3 * t_switch:8.1f} ms")
-    print(f"  MPC solves ({solve.calls:5d})           {1e3 * solve.seconds:8.1f} ms")
-    print(f"  plant steps ({step.calls:4d})           {1e3 * step.seconds:8.1f} ms")
-    rest = t_switch - solve.seconds - step.seconds
+    print(f"  MPC solves ({switch_solves.size:5d})           {1e3 * switch_solves.sum():8.1f} ms")
+    print(f"  plant steps ({n_steps:4d})           {1e3 * t_steps:8.1f} ms")
+    rest = t_switch - switch_solves.sum() - t_steps
     print(f"  read-out, policy, bookkeeping {1e3 * rest:7.1f} ms")
     print(f"  decisions                    {len(hist.decisions):8d}")
     print(f"  certified fallbacks          {hist.fallbacks:8d}")
-    print(f"  ratio MPC solves / plant steps {solve.seconds / step.seconds:6.2f}")
+    print(f"  ratio MPC solves / plant steps {switch_solves.sum() / t_steps:6.2f}")
     print("\nreference: the same loop with the actuator fixed at the start position")
     print(f"  total ({n_fixed} MPC solves)      {1e3 * t_fixed:8.1f} ms")
     print(f"  ratio switching / fixed      {t_switch / t_fixed:8.2f}")
-    print(f"  per MPC solve: switching {1e3 * solve.seconds / solve.calls:.2f} ms")
+    print(f"  per MPC solve: switching {1e3 * switch_solves.mean():.2f} ms (mean)")
+    print("\nthe switching loop again, every actuator path built (its QP and DAQP model)")
+    print(f"  total                        {1e3 * t_again:8.1f} ms")
+    print("\nMPC re-solves in the running loop (median, the plant stepping in between)")
+    print(
+        f"  fixed loop ({fixed_solves.size} solves)       {1e3 * np.median(fixed_solves):8.3f} ms"
+    )
+    print(f"  switching loop, paths built  {1e3 * np.median(again_solves):8.3f} ms")
+    resolve = float(np.median(fixed_solves))
     verdict = "meets" if t_switch <= 1.0 else "MISSES"
     goal = "meets" if t_switch <= 0.4 else "misses"
     print(f"\n{verdict} the 1 s target; {goal} the 0.4 s goal (quiet machine)")
+    verdict = "meets" if resolve <= 0.5e-3 else "MISSES"
+    print(f"{verdict} the 0.5 ms re-solve target (median {1e3 * resolve:.3f} ms)")
     assert fixed.cost > 0 and hist.cost > 0
 
 
