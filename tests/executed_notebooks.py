@@ -13,7 +13,12 @@ out copies after that:
 
 :func:`readme_html_page` does the same for the README's HTML export command, run as a
 user runs it (``jupyter nbconvert --to html --execute``, through the ``python3``
-kernelspec, nbconvert configured as ``tasks.py`` leaves ``.venv``).
+kernelspec, nbconvert configured as ``tasks.py`` leaves ``.venv``). That command executes
+its notebook anyway, so the run is not repeated for :func:`executed`: a second config
+folder on ``JUPYTER_CONFIG_PATH`` adds one preprocessor, :data:`SAVE_EXECUTED`, which
+runs after nbconvert's own (the execution among them), writes the executed notebook
+beside the page and changes nothing. ``executed`` hands out that notebook for the
+README's one; the others it executes itself.
 
 An execution that failed is not cached: the next test to ask runs it again and reports
 its own error. The notebooks run in a kernel of this interpreter, in their own folder
@@ -48,6 +53,23 @@ CELL_TIMEOUT = 300
 _MEMORY: dict[Path, tuple[object, float]] = {}
 _PAGE: list[Path] = []
 
+#: A ``jupyter_nbconvert_config.py`` that saves the notebook nbconvert executed, as the
+#: exporter passes it on after its own preprocessors (``{path!r}``: where to).
+SAVE_EXECUTED = """\
+# Written by tests/executed_notebooks.py: keep the notebook that the export executed.
+import nbformat
+from nbconvert.preprocessors import Preprocessor
+
+
+class SaveExecuted(Preprocessor):
+    def preprocess(self, nb, resources):
+        nbformat.write(nb, {path!r})
+        return nb, resources
+
+
+c.HTMLExporter.preprocessors.append(SaveExecuted)  # noqa: F821 - nbconvert's config object
+"""
+
 
 def _shared_dir(tmp_path_factory) -> Path | None:
     """The folder all workers of this run share, or None outside pytest-xdist."""
@@ -70,6 +92,10 @@ def executed(path: Path, tmp_path_factory: pytest.TempPathFactory):
     from workbench.site import execute_notebook
 
     path = Path(path).resolve()
+    if path not in _MEMORY and path == readme_notebook():
+        page = readme_html_page(tmp_path_factory)  # it executes this notebook, once
+        nb = nbformat.read(_executed_by_export(page), as_version=4)
+        _MEMORY[path] = (nb, float(_export_seconds(page).read_text()))
     if path not in _MEMORY:
         with _locked(tmp_path_factory, path.stem) as shared:
             if shared is None:
@@ -114,6 +140,20 @@ def readme_html_command() -> list[str]:
     return words[2:]
 
 
+def readme_notebook() -> Path:
+    """The notebook the README's HTML export command exports."""
+    notebook = next(a for a in readme_html_command() if a.endswith(".ipynb"))
+    return (ROOT / notebook).resolve()
+
+
+def _executed_by_export(page: Path) -> Path:
+    return page.with_name(f"{page.stem}.executed.ipynb")
+
+
+def _export_seconds(page: Path) -> Path:
+    return page.with_name(f"{page.stem}.seconds")
+
+
 def nbconvert_config_dir(folder: Path) -> Path:
     """``folder``, holding the ``jupyter_nbconvert_config.py`` that tasks.py writes."""
     spec = importlib.util.spec_from_file_location("workbench_tasks", ROOT / "tasks.py")
@@ -129,7 +169,8 @@ def readme_html_page(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     The page goes to a temporary folder instead of the README's ``/tmp``; the nbconvert
     config is the one ``tasks.py`` writes into ``.venv`` (through ``JUPYTER_CONFIG_PATH``,
-    so that the test runs the same whichever environment runs it).
+    so that the test runs the same whichever environment runs it), followed by
+    :data:`SAVE_EXECUTED`, which keeps the executed notebook for :func:`executed`.
     """
     with _locked(tmp_path_factory, "readme-html") as shared:
         if _PAGE:
@@ -146,6 +187,12 @@ def readme_html_page(tmp_path_factory: pytest.TempPathFactory) -> Path:
             else:
                 args += ["--output-dir", str(out)]
             config = nbconvert_config_dir(base / "jupyter-config")
+            save = base / "jupyter-config-save-executed"
+            save.mkdir(exist_ok=True)
+            (save / "jupyter_nbconvert_config.py").write_text(
+                SAVE_EXECUTED.format(path=str(_executed_by_export(page)))
+            )
+            t0 = time.perf_counter()
             run = subprocess.run(
                 [
                     sys.executable,
@@ -155,11 +202,15 @@ def readme_html_page(tmp_path_factory: pytest.TempPathFactory) -> Path:
                     *args,
                 ],
                 cwd=ROOT,
-                env=dict(os.environ, JUPYTER_CONFIG_PATH=str(config)),
+                env=dict(
+                    os.environ, JUPYTER_CONFIG_PATH=os.pathsep.join([str(config), str(save)])
+                ),
                 capture_output=True,
                 text=True,
                 timeout=10 * CELL_TIMEOUT,
             )
             assert run.returncode == 0, run.stderr[-3000:]
+            assert _executed_by_export(page).exists(), "the export saved no executed notebook"
+            _export_seconds(page).write_text(repr(time.perf_counter() - t0))
         _PAGE.append(page)
         return page

@@ -197,7 +197,8 @@ def test_moving_a_slider_changes_the_number_and_the_figure(voila_app):
 def test_readme_html_export_works_offline_in_chromium(tmp_path_factory):
     page = readme_html_page(tmp_path_factory)
     (report,) = offline_browser.inspect_pages([page])
-    # What the page must show, counted from the same notebook executed by the tests.
+    # What the page must show, counted in the JSON of the notebook the export executed
+    # (saved by the export itself, executed_notebooks.py), independently of the browser.
     nb, _ = executed(ROOT / "notebooks" / f"{page.stem}.ipynb", tmp_path_factory)
     want = offline_browser.expected(nb)
 

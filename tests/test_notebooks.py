@@ -6,8 +6,9 @@ pytest``), so that the kernel imports the same ``workbench`` as the tests, whate
 kernelspecs the machine has; the executed notebook is shared with every test that
 inspects it (``executed_notebooks.py``: ``test_site.py`` builds the course site from
 the same runs). One test also runs the README's ``jupyter nbconvert --to html
---execute`` command as a user does, through the ``python3`` kernelspec, with the
-nbconvert config ``tasks.py`` writes into ``.venv``.
+--execute`` command as a user does, through the ``python3`` kernelspec (which starts
+this same interpreter), with the nbconvert config ``tasks.py`` writes into ``.venv``;
+the notebook that command executes is the run the other tests inspect for it.
 
 Run times are printed (``pytest -s``); speed goals live in ``benchmarks/``, not here.
 """
