@@ -3,11 +3,13 @@
 Each test moves controls the way a slider release does (setting ``.value`` fires the
 same observer) and checks the reported numbers against a direction or a relation that
 follows from the model, derived in the test's docstring, never against an earlier output
-of the panel.
+of the panel. Tests whose claim is a number skip rasterizing the figures to PNG
+(``numbers_only``); the tests of drawing and display rasterize them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import ipywidgets as W
@@ -22,6 +24,37 @@ from workbench.report import run_study
 
 def rel(a: float, b: float) -> float:
     return abs(a - b) / max(abs(a), abs(b))
+
+
+@pytest.fixture
+def numbers_only(monkeypatch):
+    """For a test whose claim is about the panel's numbers: its figures are not rasterized.
+
+    The panel still runs its whole compute function on every change, which builds its
+    matplotlib figures, every line and label of them; only their conversion to PNG
+    (:func:`workbench.panels.figure_png`, the costliest part of a redraw: 1-3 s of text
+    layout for the Galerkin panel) returns a fixed one-pixel PNG instead. That the
+    panels rasterize, redraw on a change and show their image statically is checked
+    where it is the claim: ``test_every_slider_fires_on_release_only`` (the default
+    figure of four panels), ``test_a_panel_draws_its_default_result_and_displays_statically``,
+    ``test_moving_a_slider_resolves_and_redraws``, every notebook's Explore panels (the
+    study panel's five figures in 05, the closed-loop panel in 04: ``test_notebooks.py``)
+    and Chromium (``test_browser.py``, ``test_site.py``).
+    """
+    monkeypatch.setattr(panels, "figure_png", lambda fig, dpi=panels.DPI: ONE_PIXEL_PNG)
+
+
+def _one_pixel_png() -> bytes:
+    import io
+
+    import matplotlib.image as mpimg
+
+    buf = io.BytesIO()
+    mpimg.imsave(buf, np.ones((1, 1, 3)), format="png")
+    return buf.getvalue()
+
+
+ONE_PIXEL_PNG = _one_pixel_png()
 
 
 # -- the panel machinery ------------------------------------------------------------------
@@ -79,6 +112,7 @@ def test_moving_a_slider_resolves_and_redraws(mpc):
     mpc.controls["R"].value = 0.01
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_weights_and_bounds_reuse_the_compiled_problem(mpc):
     """Q, R, the bounds and ρ are DPP parameters: no rebuild. N is structural: rebuild."""
     builds = mpc.cache.builds
@@ -90,6 +124,7 @@ def test_weights_and_bounds_reuse_the_compiled_problem(mpc):
     mpc.set(horizon=50)
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_an_infeasible_setting_is_reported_not_raised(mpc):
     """|u| ≤ 0.01 cannot bring the unstable modes to zero in N steps (29f)."""
     good = dict(mpc.numbers)
@@ -113,6 +148,7 @@ def _cost(panel, **values) -> float:
     return panel.numbers["cost"]
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_raising_eta_raises_the_mpc_cost():
     r"""η shifts every eigenvalue up, λ_n = η − κ(nπ)²: the modes grow faster.
 
@@ -126,6 +162,7 @@ def test_raising_eta_raises_the_mpc_cost():
     assert all(b > a for a, b in zip(costs, costs[1:], strict=False)), costs
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_lowering_kappa_raises_the_mpc_cost():
     """Smaller κ raises every λ_n (n ≥ 1): the same x0 costs more to bring down."""
     p = panels.mpc_panel()
@@ -133,6 +170,7 @@ def test_lowering_kappa_raises_the_mpc_cost():
     assert all(b > a for a, b in zip(costs, costs[1:], strict=False)), costs
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_widening_the_input_bounds_cannot_raise_the_cost():
     """A wider box (29c) only enlarges the feasible set of the same objective."""
     p = panels.mpc_panel()
@@ -143,6 +181,7 @@ def test_widening_the_input_bounds_cannot_raise_the_cost():
     assert p.numbers["max |u|"] <= 6.0 + 1e-6
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_widening_the_point_bounds_cannot_raise_the_cost():
     r"""Wider bounds on x(ζc) (29d)–(29e) cannot raise the soft-constrained optimum.
 
@@ -165,6 +204,7 @@ def test_widening_the_point_bounds_cannot_raise_the_cost():
     assert costs[1] - costs[2] >= rho * min(eps, 0.5) * (1 - 1e-6), costs
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_a_longer_horizon_cannot_raise_the_dual_mode_cost():
     r"""J(N + k) ≤ J(N) when the optimal N-plan's free tail keeps x(ζc) within bounds.
 
@@ -197,6 +237,7 @@ def test_a_longer_horizon_cannot_raise_the_dual_mode_cost():
         assert b <= a * (1 + 1e-6), costs
 
 
+@pytest.mark.usefixtures("numbers_only")
 @pytest.mark.parametrize("name, values", [("R", (1e-3, 1e-2, 1e-1)), ("Q", (10.0, 100.0, 1e3))])
 def test_a_larger_weight_cannot_lower_the_cost(name, values):
     """The objective is nondecreasing in Q and in R for every plan, so is its minimum."""
@@ -206,6 +247,7 @@ def test_a_larger_weight_cannot_lower_the_cost(name, values):
         assert b >= a * (1 - 1e-6), costs
 
 
+@pytest.mark.usefixtures("numbers_only")
 @pytest.mark.parametrize(
     "name, values",
     [("slack_weight", (1e2, 1e4, 1e6)), ("slack_quadratic_weight", (1.0, 1e2, 1e4))],
@@ -218,6 +260,7 @@ def test_a_larger_slack_weight_cannot_lower_the_cost(name, values):
         assert b >= a * (1 - 1e-6), costs
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_the_number_of_unstable_modes_follows_the_spectrum():
     r"""λ_n = η − κ(nπ)² ≥ 0 for n = 0 … ⌊√(η/κ)/π⌋ (Neumann, l = 1)."""
     p = panels.mpc_panel()
@@ -228,6 +271,7 @@ def test_the_number_of_unstable_modes_follows_the_spectrum():
 
 
 # -- 01: DMOC --------------------------------------------------------------------------------
+@pytest.mark.usefixtures("numbers_only")
 def test_dmoc_cost_scales_with_mass_squared_without_spring_and_damping():
     r"""With C = K = 0 the discrete equations (10) read M(v_k − v_{k−1})/h = (1−α)u_{k+α}
     + αu_{k−1+α} with rest-to-rest ends: substituting u = M w leaves a problem in (q, w)
@@ -241,6 +285,7 @@ def test_dmoc_cost_scales_with_mass_squared_without_spring_and_damping():
     assert p.numbers["J_dmoc"] / j1 == pytest.approx(0.25, rel=1e-6)
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_dmoc_transfer_is_translation_invariant_without_spring():
     """With K = 0 nothing depends on where the arm is, only on the distance moved."""
     p = panels.dmoc_panel()
@@ -250,6 +295,7 @@ def test_dmoc_transfer_is_translation_invariant_without_spring():
     assert p.numbers["J_dmoc"] == pytest.approx(j, rel=1e-6)
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_dmoc_panel_agrees_with_the_gramian():
     """Fig. 2's transfer with α = ½, N_d = 25: second order, about 1.6e-3 from J*."""
     p = panels.dmoc_panel()
@@ -258,6 +304,7 @@ def test_dmoc_panel_agrees_with_the_gramian():
     assert p.numbers["J_continuous"] == pytest.approx(exact)
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_midpoint_dmoc_is_closer_to_the_gramian_on_a_stiff_damped_arm():
     r"""α = ½ beats α = 0 and α = 1 on a stiff, heavily damped arm, at second order.
 
@@ -283,6 +330,7 @@ def test_midpoint_dmoc_is_closer_to_the_gramian_on_a_stiff_damped_arm():
 
 
 # -- 02: Galerkin ----------------------------------------------------------------------------
+@pytest.mark.usefixtures("numbers_only")
 def test_more_modes_lower_the_truncation_error():
     """The n kept coordinates are exact in open loop, so the error is the norm of the
     neglected ones (Parseval): it cannot grow when modes are added."""
@@ -294,6 +342,7 @@ def test_more_modes_lower_the_truncation_error():
     assert all(b < a for a, b in zip(errors, errors[1:], strict=False)), errors
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_raising_eta_shifts_the_spectrum():
     r"""λ_0 = η exactly (Neumann), and λ_n ≥ 0 for n ≤ √(η/κ)/π: more modes are unstable."""
     p = panels.galerkin_panel(n_modes=8)
@@ -319,6 +368,7 @@ def _candidates(panel):
     return mpc, dmoc
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_a_tiny_transfer_weight_goes_where_the_mpc_is_cheapest(decision):
     """With w → 0, (30) is the argmin of J_mmpc over the feasible candidates."""
     decision.set(transfer_weight=1e-9)
@@ -327,6 +377,7 @@ def test_a_tiny_transfer_weight_goes_where_the_mpc_is_cheapest(decision):
     assert decision.numbers["choice p*"] == min(feasible, key=feasible.get)
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_a_large_transfer_weight_keeps_the_arm_still(decision):
     """If every move's w·J_dmoc exceeds the MPC cost of staying, (30) stays."""
     decision.set(transfer_weight=1.0)
@@ -339,6 +390,7 @@ def test_a_large_transfer_weight_keeps_the_arm_still(decision):
     decision.set(transfer_weight=wb.paper_scenario().transfer_weight)
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_a_heavier_arm_costs_more_to_move(decision):
     """J_dmoc ∝ M² for the spring-free arm; Fig. 2's arm is nearly so (ωT ≈ 0.06)."""
     decision.set(arm_mass=1000.0)
@@ -352,6 +404,7 @@ def test_a_heavier_arm_costs_more_to_move(decision):
 
 
 # -- the Run-button panels -------------------------------------------------------------------
+@pytest.mark.usefixtures("numbers_only")
 def test_closed_loop_panel_runs_on_its_button_only():
     p = panels.closed_loop_panel(steps=20)
     assert p.button is not None and p.updates == 1
@@ -365,6 +418,7 @@ def test_closed_loop_panel_runs_on_its_button_only():
     assert p.numbers["closed-loop cost"] > cost  # 10 more nonnegative stage costs
 
 
+@pytest.mark.usefixtures("numbers_only")
 def test_study_panel_shows_a_given_result_and_runs_afresh_on_its_button():
     """The reuse mechanics, not a numerical check: a given result is shown as computed,
     and the button runs a new study instead of returning it again.
@@ -373,7 +427,8 @@ def test_study_panel_shows_a_given_result_and_runs_afresh_on_its_button():
     sum of nonnegative stage costs, and the first 10 samples of a 20-sample run are the
     10-sample run, so 10 more samples cannot lower any run's cost.
     """
-    sc = wb.paper_scenario()
+    # a 101-node plant instead of 401: nothing here depends on the plant's resolution
+    sc = dataclasses.replace(wb.paper_scenario(), plant_resolution=101)
     result = run_study(sc, steps=10)
     p = panels.study_panel(sc, steps=10, result=result)
     assert p.updates == 1 and p.result[0] is result  # shown, not recomputed
