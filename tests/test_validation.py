@@ -280,10 +280,23 @@ def test_the_issue_s_silent_acceptances_are_refused(field, value):
 # -- MPC (validation in workbench/mmpc_checks.py; against its documented contract) --
 MPC_ARGS = ["horizon", "Q", "R", "u_bounds", "x_bounds", "constraint_point", "slack_weight"]
 
+#: ``junk`` for the horizon, with its integers above 1000 left out. ``build_mmpc`` accepts
+#: every integer N >= 1 by the same check, so a larger one tests no other validation; it
+#: only makes the problem it then solves larger, up to junk's bound of 10**6 steps (one
+#: draw of N = 167 863 took 10 s to build and solve; a run of this test took from 1 to
+#: 30 s, by what it drew). Long horizons are solved and checked against a tight
+#: reference in ``test_mmpc_horizons.py`` and ``test_mmpc.py``.
+horizon_junk = junk.filter(lambda v: not (is_real(v) and isinstance(v, int) and v > 1000))
+
 
 @settings(max_examples=60, deadline=None)
-@given(argument=st.sampled_from(MPC_ARGS), value=junk)
-def test_build_mmpc(argument, value):
+@given(
+    argument_value=st.sampled_from(MPC_ARGS).flatmap(
+        lambda a: st.tuples(st.just(a), horizon_junk if a == "horizon" else junk)
+    )
+)
+def test_build_mmpc(argument_value):
+    argument, value = argument_value
     kwargs = dict(
         horizon=5,
         Q=1.0,
