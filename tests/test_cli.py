@@ -1,6 +1,9 @@
-"""The command line: help text, scenario overrides, TOML loading and the main job."""
+"""The command line: help text, scenario overrides, TOML loading and the main job.
 
-import json
+What a whole run of the main job writes is checked in ``test_report.py``, on the run
+its summary tests share.
+"""
+
 import os
 import signal
 import subprocess
@@ -13,7 +16,7 @@ import pytest
 
 import workbench as wb
 from workbench.__main__ import build_parser, main, normalize_argv, scenario_from_args
-from workbench.outputs import INCOMPLETE_NAME, RunFolder, sha256
+from workbench.outputs import RunFolder
 from workbench.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,40 +67,6 @@ def test_bad_overrides_name_the_field(argv, field, capsys):
     with pytest.raises(SystemExit):
         main(["reproduce", *argv])
     assert field in capsys.readouterr().err
-
-
-def test_reproduce_writes_figures_and_summary(tmp_path):
-    out = tmp_path / "out"
-    argv = ["reproduce", "--out", str(out), "--steps", "12", "--no-progress"]
-    assert main([*argv, "--u-bounds", "-9,9", "--x-bounds", "-1,2"]) == 0
-    for name in (
-        "fig2_dmoc_transfer.png",
-        "dmoc_energy.png",
-        "fig3_profile.png",
-        "fig4_input.png",
-        "fig5_arm.png",
-        "constraint.png",
-        "summary.md",
-        "summary.json",
-    ):
-        assert (out / name).stat().st_size > 0, name
-    summary = json.loads((out / "summary.json").read_text())
-    assert set(summary["runs"]) == {
-        "switching",
-        *(f"fixed {p:g}" for p in wb.paper_scenario().positions),
-    }
-    for run in summary["runs"].values():
-        assert run["max_abs_input"] <= 9.0 + 1e-7
-    # The manifest: every other file of the run with its SHA-256, the version, the time.
-    manifest = summary["run"]
-    on_disk = {p.name for p in out.iterdir() if not p.name.startswith(".")}
-    assert {f["name"] for f in manifest["files"]} == on_disk - {"summary.json"}
-    for f in manifest["files"]:
-        assert f["sha256"] == sha256(out / f["name"]), f["name"]
-    assert manifest["version"] == wb.__version__ and manifest["time"].endswith("+00:00")
-    assert summary["scenario"]["u_bounds"] == [-9.0, 9.0]
-    assert "fig3_profile.png" in (out / "summary.md").read_text()
-    assert not (out / INCOMPLETE_NAME).exists()
 
 
 def test_negative_values_work_as_the_help_shows_them():

@@ -11,6 +11,7 @@ import pytest
 import workbench as wb
 from workbench import report
 from workbench.__main__ import main
+from workbench.outputs import INCOMPLETE_NAME, sha256
 
 
 def _summary(fair, runs, predictions=(), nodes=(), n_modes=15, start=0.1):
@@ -108,7 +109,10 @@ def test_unstable_nodes_are_remark_1():
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    """The main job on a scenario far from the paper's: 6 modes, three positions."""
+    """The main job on a scenario far from the paper's: 6 modes, three positions.
+
+    The bounds are the paper's, given as the negative values the help shows.
+    """
     out = tmp_path_factory.mktemp("out")
     argv = [
         "reproduce",
@@ -125,9 +129,43 @@ def small_run(tmp_path_factory):
         "0.8",
         "--plant-resolution",
         "61",
+        "--u-bounds",
+        "-9,9",
+        "--x-bounds",
+        "-1,2",
     ]
     assert main(argv) == 0
     return out
+
+
+def test_reproduce_writes_figures_and_summary(small_run):
+    out = small_run
+    for name in (
+        "fig2_dmoc_transfer.png",
+        "dmoc_energy.png",
+        "fig3_profile.png",
+        "fig4_input.png",
+        "fig5_arm.png",
+        "constraint.png",
+        "summary.md",
+        "summary.json",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["runs"]) == {"switching", "fixed 0.2", "fixed 0.5", "fixed 0.8"}
+    for run in summary["runs"].values():
+        assert run["max_abs_input"] <= 9.0 + 1e-7
+    # The manifest: every other file of the run with its SHA-256, the version, the time.
+    manifest = summary["run"]
+    on_disk = {p.name for p in out.iterdir() if not p.name.startswith(".")}
+    assert {f["name"] for f in manifest["files"]} == on_disk - {"summary.json"}
+    for f in manifest["files"]:
+        assert f["sha256"] == sha256(out / f["name"]), f["name"]
+    assert manifest["version"] == wb.__version__ and manifest["time"].endswith("+00:00")
+    assert summary["scenario"]["u_bounds"] == [-9.0, 9.0]
+    assert summary["scenario"]["x_bounds"] == [-1.0, 2.0]
+    assert "fig3_profile.png" in (out / "summary.md").read_text()
+    assert not (out / INCOMPLETE_NAME).exists()
 
 
 def test_the_summary_follows_n_modes_and_positions(small_run):
