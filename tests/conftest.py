@@ -21,6 +21,8 @@ SHARED_SCOPES = ("module", "package", "session")
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    # xdist registers the mark itself; this keeps a run without it (-p no:xdist) quiet
+    config.addinivalue_line("markers", "xdist_group(name): run these tests on one worker")
     workerinput = getattr(config, "workerinput", None)
     if workerinput is None:  # the controller (or a run without xdist)
         if getattr(config.option, "dist", "no") == "load":
