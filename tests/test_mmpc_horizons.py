@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
 import workbench as wb
@@ -119,6 +119,10 @@ def test_paper_problem_at_long_horizons(horizon):
     scale=st.floats(0.0, 1.0),
     position=st.floats(0.05, 0.95),
 )
+@example(  # CVXPY's DAQP answered 7.81e-8 where the optimum is 6.67e-8: now checked
+    horizon=24, eta=1.1, u_low=-25.8169941317095, u_width=45.03176864911285,
+    x_max=1.676049386223287, scale=1e-05, position=0.3233620990732315,
+)  # fmt: skip
 @pytest.mark.filterwarnings("ignore::UserWarning")
 def test_hypothesis_every_path_right_or_says_so(
     horizon, eta, u_low, u_width, x_max, scale, position

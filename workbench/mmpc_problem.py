@@ -49,6 +49,9 @@ CACHE_BUDGET_BYTES = 256 * 2**20
 #: At most this many actuator paths are cached.
 CACHE_SIZE = 64
 #: Statuses after which the certified solve decides (see the module docstring).
+#: How close (relative, absolute) a condensed answer through CVXPY must come to the
+#: KKT-certified optimum to be kept (:meth:`MMPCProblem._checked`).
+CVXPY_COST_TOLERANCE = (1e-7, 1e-12)
 UNCERTIFIED = (cp.SOLVER_ERROR, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED)
 
 
@@ -182,6 +185,8 @@ class MMPCProblem:
             result = self._solve_fast(x0, q, key, u_prev)
         else:
             result = self._solve_cvxpy(x0, q, key, u_prev)
+            if self.formulation == "condensed" and result.status == cp.OPTIMAL:
+                result = self._checked(result, x0, q, key, u_prev)
         if result.status in UNCERTIFIED and self._certifier is not None:
             result = self._certified(x0, q, u_prev)
         return self._solution(result, q, start)
@@ -301,6 +306,28 @@ class MMPCProblem:
             if not all_finite(x, x.T @ self._S if self.constraint_point is not None else None):
                 return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
         return _Result(cp.OPTIMAL, u, x, slack, cost, solver_time)
+
+    def _checked(self, result: _Result, x0, q, key, u_prev) -> _Result:
+        r"""The condensed problem's answer through CVXPY, kept only if it is optimal.
+
+        CVXPY hands back no multipliers in the QP's own form, so the check is against
+        the optimum :math:`J^\star` that the fast path certifies by its KKT check: the
+        answer's cost must lie within :data:`CVXPY_COST_TOLERANCE` of it, on either
+        side (a cost below :math:`J^\star` means an infeasible point). Otherwise the
+        status is a solver error and the certified solve decides.
+        """
+        best = self._solve_fast(x0, q, key, u_prev)
+        rel, floor = CVXPY_COST_TOLERANCE
+        if best.status == cp.OPTIMAL and abs(result.cost - best.cost) <= (
+            rel * abs(best.cost) + floor
+        ):
+            return result
+        return _Result(
+            cp.SOLVER_ERROR, solver_time=result.solver_time,
+            note=f"{self.solver} through CVXPY returned cost {result.cost:.9g}, but the "
+            "KKT-certified optimum " + (f"is {best.cost:.9g}" if best.status == cp.OPTIMAL
+                                        else f"was not found ({best.status})"),
+        )  # fmt: skip
 
     def _certified(self, x0, q, u_prev) -> _Result:
         """The certified solve: the sparse problem, Clarabel at :data:`CERTIFIER_OPTS`."""
