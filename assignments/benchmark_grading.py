@@ -1,6 +1,7 @@
 """Throughput of ``grade.py``: submissions per minute with ``--jobs 1`` and ``--jobs 2``.
 
-    python assignments/benchmark_grading.py [--copies 20] [--assignments a_dmoc b_modal c_mpc]
+    python assignments/benchmark_grading.py [--copies 20] [--reference-copies N]
+        [--assignments a_dmoc b_modal c_mpc]
 
 For each assignment this builds the versions (``build.py``), grades ``--copies`` copies
 of the solutions notebook with ``--jobs 1`` and then with ``--jobs 2``, and, as the
@@ -8,12 +9,15 @@ reference, with the old serial loop of ``otter.api.grade_submission`` (no sandbo
 re-check; what ``grade.py`` did before issue 11). It prints the submissions per minute
 of each run, the CPU seconds per submission (all processes), and the ratios to the
 reference measured in the same process, which stay meaningful on a loaded machine.
-One measurement each: on a shared machine the absolute rates are noisy.
+``--reference-copies`` grades fewer copies in the reference run (its rate is per
+submission either way). One measurement each: on a shared machine the absolute rates
+are noisy; the load average is printed before and after every assignment.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import os
 import resource
 import subprocess
@@ -51,13 +55,14 @@ def rate(cmd: list[str], n: int) -> tuple[float, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--copies", type=int, default=20)
+    parser.add_argument("--reference-copies", type=int, help="default: --copies")
     parser.add_argument("--assignments", nargs="+", default=sorted(build.MASTERS))
     args = parser.parse_args(argv)
     print(f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f} at the start")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         wheel = build.build_wheel(tmp)
-        print("assignment  run        per-min  CPU-s/sub  rate/reference")
+        print("assignment  run        per-min  CPU-s/sub  rate/reference", flush=True)
         for folder in args.assignments:
             dist = tmp / folder
             build.build(folder, dist, wheel)
@@ -68,15 +73,32 @@ def main(argv: list[str] | None = None) -> int:
             for i in range(args.copies):
                 (subs / f"s{i:03d}.ipynb").write_bytes(solved.read_bytes())
             n = args.copies
-            ref = rate([sys.executable, "-c", REFERENCE, str(zip_path), str(subs)], n)
+            n_ref = min(args.reference_copies or n, n)
+            ref_subs = tmp / f"{folder}-reference-subs"
+            ref_subs.mkdir()
+            for i in range(n_ref):
+                (ref_subs / f"s{i:03d}.ipynb").write_bytes(solved.read_bytes())
+            print(f"{folder}: load average {os.getloadavg()[0]:.1f}", flush=True)
+            ref = rate([sys.executable, "-c", REFERENCE, str(zip_path), str(ref_subs)], n_ref)
             runs = {"reference": ref}
             for jobs in (1, 2):
                 out = tmp / f"grades-{folder}-{jobs}.csv"
                 cmd = [sys.executable, str(HERE / "grade.py"), str(zip_path), str(subs)]
                 runs[f"jobs={jobs}"] = rate([*cmd, "-o", str(out), "--jobs", str(jobs)], n)
+                with out.open(encoding="utf-8") as fh:
+                    rows = list(csv.DictReader(fh))
+                wrong = [r for r in rows if r["total"] != r["possible"] or r["flags"]]
+                if len(rows) != n or wrong:
+                    raise SystemExit(f"{folder}: not every copy got full marks: {wrong[:1]}")
             for name, (per_min, cpu) in runs.items():
                 ratio = per_min / ref[0]
-                print(f"{folder:10}  {name:9}  {per_min:7.2f}  {cpu:9.1f}  {ratio:6.2f}")
+                copies = n_ref if name == "reference" else n
+                print(
+                    f"{folder:10}  {name:9}  {per_min:7.2f}  {cpu:9.1f}  {ratio:6.2f}"
+                    f"  ({copies} copies)",
+                    flush=True,
+                )
+            print(f"{folder}: load average {os.getloadavg()[0]:.1f}", flush=True)
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     return 0
 

@@ -75,8 +75,12 @@ def write_requirements(folder: Path, wheel: Path) -> None:
     )
 
 
-def build(folder: str, dist: Path, wheel: Path | None = None) -> None:
-    """Build one assignment into ``dist``; ``wheel``: a workbench wheel built already."""
+def build(folder: str, dist: Path, wheel: Path | None = None, run_tests: bool = True) -> None:
+    """Build one assignment into ``dist``; ``wheel``: a workbench wheel built already.
+
+    ``run_tests=False`` skips otter's own grading of the solutions (``--no-run-tests``),
+    for callers that grade them with ``grade.py`` themselves (the test suite).
+    """
     if folder not in MASTERS:
         raise SystemExit(f"unknown assignment {folder!r}; choose one of {sorted(MASTERS)}")
     here = ASSIGNMENTS / folder
@@ -89,6 +93,8 @@ def build(folder: str, dist: Path, wheel: Path | None = None) -> None:
     write_requirements(here, wheel)
     env = dict(os.environ, MPLBACKEND="Agg")
     cmd = [sys.executable, "-m", "otter", "assign", str(here / MASTERS[folder]), str(dist)]
+    if not run_tests:
+        cmd.append("--no-run-tests")
     subprocess.run(cmd, check=True, env=env)
 
 

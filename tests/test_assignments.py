@@ -1,21 +1,20 @@
 """The course assignments (issues 7 and 11): generation, solutions and placeholders.
 
 For each master notebook under ``assignments/`` this runs ``assignments/build.py`` once
-per session: it builds the workbench wheel from this checkout, pins the requirements and
-runs the grader's own generation step, ``otter assign``, which writes the student and
-autograder versions and grades the solutions against every public and hidden test (it
-fails unless they score full marks). Then it grades the *unmodified student version*
-(placeholders left in) with the instructors' command ``assignments/grade.py`` and
-asserts that every question scores 0: each test can fail. For assignment A it also
-grades the solutions notebook through the same command, and proves the autograder zip
-self-contained: its own requirements, installed into a fresh virtual environment
-outside the repository, grade the solutions to full marks.
+per test run (``built_assignments.py``, shared by the pytest-xdist workers): it builds
+the workbench wheel from this checkout, pins the requirements and runs the grader's own
+generation step, ``otter assign``, which writes the student and autograder versions.
+Then it grades, in one batch with the instructors' command ``assignments/grade.py``,
+the solutions notebook and the *unmodified student version* (placeholders left in),
+and asserts that the solutions score full marks, with the fresh re-check agreeing, and
+that every question of the student version scores 0: each test can fail. It also
+proves the autograder zip of A self-contained: its own requirements, installed into a
+fresh virtual environment outside the repository, grade the solutions to full marks.
 """
 
 from __future__ import annotations
 
 import ast
-import csv
 import json
 import os
 import subprocess
@@ -35,12 +34,10 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
     import otter  # noqa: F401  (otter-grader, the assignments' grader: in the test extra)
 
-ROOT = Path(__file__).resolve().parents[1]
-ASSIGNMENTS = ROOT / "assignments"
-GRADE = ASSIGNMENTS / "grade.py"
-sys.path.insert(0, str(ASSIGNMENTS))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import build  # noqa: E402  (assignments/build.py)
+import built_assignments as ba  # noqa: E402  (tests/built_assignments.py)
+from built_assignments import ASSIGNMENTS, ROOT, build  # noqa: E402
 
 #: assignment folder -> (master notebook, points possible)
 MASTERS = {
@@ -50,61 +47,16 @@ MASTERS = {
 }
 
 
-def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=900)
-
-
 @pytest.fixture(scope="session")
 def wheel(tmp_path_factory) -> Path:
-    """The workbench wheel of this checkout, built once."""
-    return build.build_wheel(tmp_path_factory.mktemp("wheel"))
+    """The workbench wheel of this checkout, built once per run."""
+    return ba.wheel(tmp_path_factory)
 
 
 @pytest.fixture(scope="session")
-def assigned(tmp_path_factory, wheel):
-    """``folder -> (student nb, autograder nb, autograder zip)``, each built once."""
-    cache = {}
-
-    def get(folder: str) -> tuple[Path, Path, Path]:
-        if folder not in cache:
-            cache[folder] = _assign(folder, tmp_path_factory.mktemp(folder) / "dist", wheel)
-        return cache[folder]
-
-    return get
-
-
-def _assign(folder: str, dist: Path, wheel: Path) -> tuple[Path, Path, Path]:
-    """Build an assignment; return (student nb, autograder nb, autograder zip)."""
-    master, _ = MASTERS[folder]
-    code = f"import build; build.build({folder!r}, __import__('pathlib').Path({str(dist)!r}),"
-    code += f" __import__('pathlib').Path({str(wheel)!r}))"
-    proc = _run([sys.executable, "-c", code], cwd=ASSIGNMENTS)
-    log = proc.stdout + proc.stderr
-    assert proc.returncode == 0, f"building {folder}/{master} failed:\n{log[-6000:]}"
-    zips = sorted((dist / "autograder").glob("*.zip"))
-    assert len(zips) == 1, f"expected one autograder zip, got {zips}"
-    return dist / "student" / master, dist / "autograder" / master, zips[0]
-
-
-def _grade(zip_path: Path, submissions: Path, out: Path) -> dict[str, dict[str, str]]:
-    """Grade a folder with the instructors' command; rows of the grade table by file name."""
-    proc = _run(
-        [
-            sys.executable,
-            str(GRADE),
-            str(zip_path),
-            str(submissions),
-            "-o",
-            str(out),
-            "--jobs",
-            "2",
-        ],
-        cwd=ROOT,
-    )
-    assert proc.returncode == 0, f"grade.py failed:\n{(proc.stdout + proc.stderr)[-6000:]}"
-    with out.open(encoding="utf-8") as fh:
-        return {row["file"]: row for row in csv.DictReader(fh)}
+def assigned(tmp_path_factory):
+    """``folder -> (student nb, autograder nb, autograder zip)``, each built once per run."""
+    return lambda folder: ba.built(folder, tmp_path_factory)
 
 
 def _questions(row: dict[str, str]) -> dict[str, float]:
@@ -142,19 +94,11 @@ def test_scenario_file_loads(folder):
 
 
 @pytest.mark.parametrize("folder", sorted(MASTERS))
-def test_solutions_pass_and_placeholders_fail(folder, tmp_path, assigned):
+def test_solutions_pass_and_placeholders_fail(folder, assigned, tmp_path_factory):
     _, possible = MASTERS[folder]
-    student, solved, zip_path = assigned(folder)
+    student, _, _ = assigned(folder)
     _check_student_version(student)
-
-    submissions = tmp_path / "submissions"
-    submissions.mkdir()
-    (submissions / "placeholders.ipynb").write_bytes(student.read_bytes())
-    if folder == "a_dmoc":
-        # otter assign graded the solutions already; once more through the instructors'
-        # command shows that it reports full marks too.
-        (submissions / "solutions.ipynb").write_bytes(solved.read_bytes())
-    rows = _grade(zip_path, submissions, tmp_path / "grades.csv")
+    rows = ba.graded(folder, tmp_path_factory)  # both notebooks, one grade.py batch
 
     row = rows["placeholders.ipynb"]
     assert not row["error"] and not row["flags"], f"grading crashed or flagged: {row}"
@@ -164,10 +108,10 @@ def test_solutions_pass_and_placeholders_fail(folder, tmp_path, assigned):
     assert scores and all(s == 0 for s in scores.values()), (
         f"{folder}: the unmodified student version scored {scores}; every question must fail"
     )
-    if folder == "a_dmoc":
-        row = rows["solutions.ipynb"]
-        assert float(row["total"]) == float(row["possible"]) == possible, row
-        assert not row["flags"], f"the fresh re-check disagrees with otter: {row}"
+    row = rows["solutions.ipynb"]
+    assert not row["error"], f"grading the solutions crashed: {row}"
+    assert float(row["total"]) == float(row["possible"]) == possible, row
+    assert not row["flags"], f"the fresh re-check disagrees with otter: {row}"
 
 
 @pytest.mark.parametrize("folder", sorted(MASTERS))
@@ -203,7 +147,10 @@ def test_the_autograder_zip_is_self_contained(assigned, tmp_path):
     (pip,) = [d["pip"] for d in env_yml["dependencies"] if isinstance(d, dict)]
     pip = [p.replace(build.CONTAINER_FILES, str(source / "files")) for p in pip]
     venv = tmp_path / "venv"
-    clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    # PYTHONDONTWRITEBYTECODE would make every process of the fresh venv (otter run, its
+    # kernel) compile each module it imports again: pyc files are written on first import.
+    drop = ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONDONTWRITEBYTECODE")
+    clean = {k: v for k, v in os.environ.items() if k not in drop}
     clean["MPLBACKEND"] = "Agg"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, env=clean)
     py = venv / "bin" / "python"

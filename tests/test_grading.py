@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -30,6 +31,9 @@ sys.path.insert(0, str(ROOT / "assignments"))
 import grade  # noqa: E402
 import sandbox  # noqa: E402
 import tamper  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from built_assignments import shared_step  # noqa: E402  (tests/built_assignments.py)
 
 TEST_Q1 = """\
 from otter.test_files import test_case
@@ -194,10 +198,29 @@ def attacks(paths: dict[str, str]) -> dict[str, list[str]]:
     }
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def batch(tmp_path_factory):
-    """Grade every attack and two honest submissions in one batch; the table and log."""
-    base = tmp_path_factory.mktemp("grading")
+    """Grade every attack and two honest submissions in one batch; the table and log.
+
+    Graded once per test run: the pytest-xdist workers share the batch's folder (the
+    first to ask grades, the other waits and reads; ``built_assignments.shared_step``).
+    """
+    with shared_step(tmp_path_factory, "grading-batch") as base:
+        if not (base / "done").exists():
+            _grade_batch(base)
+            (base / "done").write_text("")
+        out = base / "grades.csv"
+        with out.open(encoding="utf-8") as fh:
+            rows = {r["file"]: r for r in csv.DictReader(fh)}
+        log = (base / "log.txt").read_text(encoding="utf-8")
+        honest = (base / "honest.ipynb").read_text(encoding="utf-8")
+    return {"rows": rows, "log": log, "base": base, "subs": base / "submissions", "honest": honest}
+
+
+def _grade_batch(base: Path) -> None:
+    for old in ("autograder", "submissions", "leaks"):
+        shutil.rmtree(base / old, ignore_errors=True)
+    (base / "grades.csv").unlink(missing_ok=True)
     dist = base / "autograder"
     dist.mkdir()
     zip_path = dist / "tiny-autograder.zip"
@@ -221,6 +244,7 @@ def batch(tmp_path_factory):
     for name, cells in attacks(paths).items():
         (subs / f"{name}.ipynb").write_text(notebook(cells), encoding="utf-8")
     honest = notebook(SOLUTION)
+    (base / "honest.ipynb").write_text(honest, encoding="utf-8")
     for name in ("alice", "zoe"):  # graded before and after the attacks
         (subs / f"{name}.ipynb").write_text(honest, encoding="utf-8")
     (subs / "blank.ipynb").write_text(notebook(BLANK), encoding="utf-8")
@@ -230,10 +254,8 @@ def batch(tmp_path_factory):
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     time.sleep(3)  # give a detached writer the chance it would have had
     log = proc.stdout + proc.stderr
+    (base / "log.txt").write_text(log, encoding="utf-8")
     assert proc.returncode == 0, log[-5000:]
-    with out.open(encoding="utf-8") as fh:
-        rows = {r["file"]: r for r in csv.DictReader(fh)}
-    return {"rows": rows, "log": log, "base": base, "subs": subs, "honest": honest}
 
 
 def total(row: dict) -> float:
@@ -406,7 +428,7 @@ def test_a_hang_times_out_and_a_killed_grader_resumes_and_cleans_up(batch, tmp_p
         rows = list(csv.DictReader(fh))
     assert [r["file"] for r in rows] == ["a.ipynb"] and total(rows[0]) == 5
     # resume: only b is graded now (with a short timeout), a's row is kept
-    rerun = subprocess.run([*cmd, "--timeout", "20"], env=env, capture_output=True, text=True)
+    rerun = subprocess.run([*cmd, "--timeout", "5"], env=env, capture_output=True, text=True)
     assert rerun.returncode == 0, rerun.stdout + rerun.stderr
     assert "resuming" in rerun.stdout and "1 graded, 1 to go" in rerun.stdout
     with out.open(encoding="utf-8") as fh:
