@@ -32,6 +32,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 ASSIGNMENTS = ROOT / "assignments"
+KERNEL_SITE = ASSIGNMENTS / "kernel_site"
 CONTAINER_FILES = "/autograder/source/files"  # where otter's image puts the zip's files/
 
 #: assignment folder -> master notebook
@@ -91,7 +92,10 @@ def build(folder: str, dist: Path, wheel: Path | None = None, run_tests: bool = 
             old.unlink()
         shutil.copyfile(wheel, here / wheel.name)
     write_requirements(here, wheel)
-    env = dict(os.environ, MPLBACKEND="Agg")
+    # the start-up of the grading children (kernel_site/sitecustomize.py) for otter assign
+    # and its kernel too: it skips imports no step uses (seconds of CPU per process)
+    path = os.pathsep.join(filter(None, [str(KERNEL_SITE), os.environ.get("PYTHONPATH")]))
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=path)
     cmd = [sys.executable, "-m", "otter", "assign", str(here / MASTERS[folder]), str(dist)]
     if not run_tests:
         cmd.append("--no-run-tests")
