@@ -32,6 +32,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 ASSIGNMENTS = ROOT / "assignments"
+KERNEL_SITE = ASSIGNMENTS / "kernel_site"
 CONTAINER_FILES = "/autograder/source/files"  # where otter's image puts the zip's files/
 
 #: assignment folder -> master notebook
@@ -75,8 +76,12 @@ def write_requirements(folder: Path, wheel: Path) -> None:
     )
 
 
-def build(folder: str, dist: Path, wheel: Path | None = None) -> None:
-    """Build one assignment into ``dist``; ``wheel``: a workbench wheel built already."""
+def build(folder: str, dist: Path, wheel: Path | None = None, run_tests: bool = True) -> None:
+    """Build one assignment into ``dist``; ``wheel``: a workbench wheel built already.
+
+    ``run_tests=False`` skips otter's own grading of the solutions (``--no-run-tests``),
+    for callers that grade them with ``grade.py`` themselves (the test suite).
+    """
     if folder not in MASTERS:
         raise SystemExit(f"unknown assignment {folder!r}; choose one of {sorted(MASTERS)}")
     here = ASSIGNMENTS / folder
@@ -87,8 +92,13 @@ def build(folder: str, dist: Path, wheel: Path | None = None) -> None:
             old.unlink()
         shutil.copyfile(wheel, here / wheel.name)
     write_requirements(here, wheel)
-    env = dict(os.environ, MPLBACKEND="Agg")
+    # the start-up of the grading children (kernel_site/sitecustomize.py) for otter assign
+    # and its kernel too: it skips imports no step uses (seconds of CPU per process)
+    path = os.pathsep.join(filter(None, [str(KERNEL_SITE), os.environ.get("PYTHONPATH")]))
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=path)
     cmd = [sys.executable, "-m", "otter", "assign", str(here / MASTERS[folder]), str(dist)]
+    if not run_tests:
+        cmd.append("--no-run-tests")
     subprocess.run(cmd, check=True, env=env)
 
 
