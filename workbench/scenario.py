@@ -189,6 +189,16 @@ class Scenario:
     initial_estimate: str = "zero"
     backoff: float = 0.0
 
+    def _in_domain(self, name: str, value: float) -> float:
+        """``value`` checked to lie in the domain [0, length]; an error names both fields."""
+        v = check.finite(name, value)
+        if not 0.0 <= v <= self.length:
+            raise ValueError(
+                f"{name} must lie in the domain [0, length] = [0, {self.length:g}], "
+                f"got {value!r}; change {name} or length"
+            )
+        return v
+
     def __post_init__(self) -> None:
         # Every field is checked for type, finiteness and range before anything is built;
         # a bool or a string where a number is meant is refused, never converted.
@@ -213,7 +223,7 @@ class Scenario:
         # Hard bounds: both sides finite; (inf, inf) would silently mean "no bound".
         check.bounds("u_bounds", self.u_bounds, allow_none=False, allow_open=False)
         check.bounds("x_bounds", self.x_bounds, allow_none=False, allow_open=False)
-        check.in_interval("constraint_point", self.constraint_point, 0.0, self.length)
+        self._in_domain("constraint_point", self.constraint_point)
         check.positive_or_inf("slack_weight", self.slack_weight, "a hard constraint")
         check.nonnegative("slack_quadratic_weight", self.slack_quadratic_weight)
         check.nonnegative("du_weight", self.du_weight)
@@ -223,7 +233,7 @@ class Scenario:
         check.one_of("initial_profile", self.initial_profile, INITIAL_PROFILES)
         check.finite("initial_amplitude", self.initial_amplitude)
         check.positive("initial_wavenumber", self.initial_wavenumber)
-        check.in_interval("initial_center", self.initial_center, 0.0, self.length)
+        self._in_domain("initial_center", self.initial_center)
         check.positive("arm_mass", self.arm_mass)
         check.nonnegative("arm_damping", self.arm_damping)
         check.nonnegative("arm_stiffness", self.arm_stiffness)
@@ -264,7 +274,7 @@ class Scenario:
     def _check_output_feedback(self) -> None:
         """The fields of output feedback (:mod:`workbench.observer`)."""
         for v in self.sensors:
-            check.in_interval("sensors", v, 0.0, self.length)
+            self._in_domain("sensors", v)
         if len(set(self.sensors)) != len(self.sensors):
             raise ValueError(f"sensors must be distinct, got duplicates in {self.sensors}")
         check.nonnegative("measurement_noise", self.measurement_noise)
@@ -278,7 +288,7 @@ class Scenario:
         if len(p) < 1:
             raise ValueError("positions must hold at least one actuator position")
         for v in p:
-            check.in_interval("positions", v, 0.0, self.length)
+            self._in_domain("positions", v)
         if len(set(p)) != len(p):
             raise ValueError(f"positions must be distinct, got duplicates in {p}")
         if self.start_position not in p:
