@@ -189,16 +189,19 @@ class Observer:
 
     def correct(self, x_pred, y) -> np.ndarray:
         r""":math:`\hat x(i|i) = \hat x(i|i-1) + L\,(y(i) - C\hat x(i|i-1))`."""
-        return self._x("x_pred", x_pred) + self.gain @ self.innovation(x_pred, y)
+        return self._correct(self._x("x_pred", x_pred), self._y(y))
+
+    def _correct(self, x_pred: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """:meth:`correct` of arguments already checked."""
+        return x_pred + self.gain @ (y - self.C @ x_pred)
 
     def update(self, x_hat, u: float, y, position: float) -> np.ndarray:
         r"""One filter step: from :math:`\hat x(i-1|i-1)`, the input :math:`u(i-1)` held
         with the actuator at ``position`` :math:`q_{i-1}`, and the new reading
         :math:`y(i)`, return the next estimate :math:`\hat x(i|i)` (predict, then correct).
         """
-        x, u, y = self._x("x_hat", x_hat), check.finite("u", u), self._y(y)
-        x_pred = self.model.step(x, u, position)  # predict
-        return x_pred + self.gain @ (y - self.C @ x_pred)  # correct
+        # every argument checked once (predict's checks, then the reading's)
+        return self._correct(self.predict(x_hat, u, position), self._y(y))
 
     def nis(self, innovation) -> float:
         r"""Normalized innovation squared :math:`\nu^T S^{-1} \nu` (χ² with m d.o.f.)."""
