@@ -24,8 +24,13 @@ import sys
 import traceback
 from pathlib import Path
 
-from .errors import SolveError
-from .scenario import FIELD_HELP, Scenario, load_scenario, paper_scenario, scenario_from_dict
+from ._startup import defer_scipy_stats
+
+defer_scipy_stats()  # before anything imports CVXPY: saves a second of every run
+
+from ._threads import blas_threads  # noqa: E402
+from .errors import SolveError  # noqa: E402
+from .scenario import FIELD_HELP, Scenario, load_scenario, paper_scenario, scenario_from_dict  # noqa: E402
 
 #: Upper limit of --steps: 10^5 samples keep the recorded history below ~1 GiB.
 MAX_STEPS = 100_000
@@ -326,7 +331,8 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         try:
-            sc, steps, jobs, study = preflight(args)
+            with blas_threads():  # the checks build the MPC: small dense work
+                sc, steps, jobs, study = preflight(args)
         except BadInput as err:
             rep.error(" ".join(str(err).split()))
         written = reproduce(

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from ._threads import blas_threads
 from .closed_loop import History
 from .errors import SolveError
 from .parallel import WorkerPool, inherited
@@ -114,8 +115,9 @@ def run_study(
 
 def prepared(study: Study) -> Study:
     """``study`` with its model, MPC, plant and transfer table built (before a fork)."""
-    for name in ("model", "mpc", "plant", "table"):
-        getattr(study, name)
+    with blas_threads():  # small dense work: extra BLAS threads only contend
+        for name in ("model", "mpc", "plant", "table"):
+            getattr(study, name)
     return study
 
 

@@ -1,0 +1,58 @@
+"""Start-up of the command line's process: leave out an import no run uses.
+
+``import cvxpy`` imports :mod:`scipy.stats`, only for ``scipy.stats.entropy`` in one atom
+(``quantum_rel_entr``) that the workbench never builds. On this project's machine that
+import costs over a second of the main job's few. :func:`defer_scipy_stats` puts a
+stand-in in its place until a name of it is used; then the real module is imported and
+answers, so every name still imports and works. Only ``python -m workbench`` calls it,
+for its own process (and the workers it forks): the library never changes the imports
+of a user's process.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.machinery
+import importlib.util
+import sys
+import types
+
+
+class _DeferredStats(types.ModuleType):
+    """Stands in for :mod:`scipy.stats` until a name of it is used."""
+
+    def __getattr__(self, name):
+        if name == "entropy":  # cvxpy's ``from scipy.stats import entropy``, at import
+            return _entropy
+        return getattr(_real_stats(), name)
+
+
+def _real_stats() -> types.ModuleType:
+    if isinstance(sys.modules.get("scipy.stats"), _DeferredStats):
+        del sys.modules["scipy.stats"]
+    return importlib.import_module("scipy.stats")
+
+
+def _entropy(*args, **kwargs):
+    return _real_stats().entropy(*args, **kwargs)
+
+
+def defer_scipy_stats() -> bool:
+    """Put the stand-in in ``sys.modules["scipy.stats"]``; False if it is imported already
+    (or SciPy is missing), and nothing changes."""
+    if "scipy.stats" in sys.modules:
+        return False
+    scipy = importlib.util.find_spec("scipy")  # found, not executed
+    if scipy is None:
+        return False
+    spec = importlib.machinery.PathFinder.find_spec(
+        "scipy.stats", scipy.submodule_search_locations
+    )
+    if spec is None:
+        return False
+    stand_in = _DeferredStats("scipy.stats")
+    # a package: ``from scipy.stats import x`` looks the name up, a submodule is found
+    stand_in.__path__ = list(spec.submodule_search_locations)
+    stand_in.__file__ = spec.origin
+    sys.modules["scipy.stats"] = stand_in
+    return True
