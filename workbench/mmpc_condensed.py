@@ -83,13 +83,16 @@ class CondensedData:
         self.lb[N:] = 0.0  # ε >= 0
         zeros = np.zeros((N, nz - N))
         rows = []
+        self.slack_blocks: list[tuple[int, float]] = []  # (first row, sign of its ε block)
         if structure["u_bounds"]:
             rows.append(np.hstack([pred.T, zeros]))  # (29c) on u = U_x x0 + T c
         if structure["x_max"] or structure["x_min"]:
             if self.soft:
                 if structure["x_max"]:
+                    self.slack_blocks.append((sum(map(len, rows)), -1.0))
                     rows.append(np.hstack([pred.H, -np.eye(N)]))  # (29d): H c - ε <= ..
                 if structure["x_min"]:
+                    self.slack_blocks.append((sum(map(len, rows)), 1.0))
                     rows.append(np.hstack([pred.H, np.eye(N)]))  # (29e): H c + ε >= ..
             else:
                 rows.append(pred.H)  # (29d)-(29e), one two-sided row per step
@@ -235,11 +238,40 @@ class CondensedData:
         )
 
     @cached_property
-    def products(self) -> np.ndarray:
-        r"""The rows :math:`[H;\ A;\ T\ 0]`: one product with :math:`z` gives
-        :math:`Hz`, the constraint rows and :math:`Tc` (the fast path's KKT check)."""
-        T0 = np.hstack([self.pred.T, np.zeros((self.N, self.nz - self.N))])
-        return np.vstack([self.H, self.A, T0])
+    def _c_columns(self) -> np.ndarray:
+        r"""The blocks of :math:`H`, :math:`A` and :math:`T` that multiply :math:`c`,
+        stacked: :math:`[H_{cc};\ A_c;\ T]`."""
+        N = self.N
+        return np.vstack([self.H[:N, :N], self.A[:, :N], self.pred.T])
+
+    def products(self, z: np.ndarray):
+        r""":math:`(Hz,\ Az,\ Tc)` of :math:`z = (c, \epsilon)`, for the fast path's KKT check.
+
+        Only :math:`c` meets a dense block: the slack's part of :math:`H` is
+        :math:`2\sigma I` and its columns of :math:`A` are the :math:`\mp I` blocks of
+        (29d)–(29e). So one product with :meth:`_c_columns` and a few additions give all
+        three, with a quarter of the dense product's arithmetic and memory.
+        """
+        N = self.N
+        out = self._c_columns @ z[:N]
+        Az, Tc = out[N:-N], out[-N:]
+        if not self.soft:
+            return out[:N], Az, Tc
+        eps = z[N:]
+        Hz = np.concatenate([out[:N], 2.0 * self.weights["slack_quadratic_weight"] * eps])
+        for first, sign in self.slack_blocks:
+            Az[first : first + N] += sign * eps
+        return Hz, Az, Tc
+
+    def transposed_product(self, lam_rows: np.ndarray) -> np.ndarray:
+        r""":math:`A^T \lambda` for multipliers ``lam_rows`` of the rows of :math:`A`, with
+        the slack's columns from their :math:`\mp I` blocks (as in :meth:`products`)."""
+        N = self.N
+        out = np.zeros(self.nz)
+        np.matmul(lam_rows, self._c_columns[N:-N], out=out[:N])
+        for first, sign in self.slack_blocks:
+            out[N:] += sign * lam_rows[first : first + N]
+        return out
 
     @cached_property
     def least_squares(self):

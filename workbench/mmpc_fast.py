@@ -77,14 +77,15 @@ class Certificate:
         )  # fmt: skip
 
 
-def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None) -> Certificate:
+def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None, ATlam=None) -> Certificate:
     r"""KKT residuals of ``z``, ``lam`` for the QP with simple bounds on every variable.
 
     ``lo``, ``hi`` hold the variable bounds first, then the bounds of the rows of ``A``;
-    ``lam`` the multipliers in the same order. ``Hz`` (:math:`Hz`) and ``rows``
-    (:math:`[z;\ Az]`) may be passed if already computed (the fast path gets both from
-    one product with :attr:`~workbench.mmpc_condensed.CondensedData.products`).
-    Every residual is one vector operation: no loop over rows.
+    ``lam`` the multipliers in the same order. ``Hz`` (:math:`Hz`), ``rows``
+    (:math:`[z;\ Az]`) and ``ATlam`` (:math:`A^T \lambda_A`) may be passed if already
+    computed (the fast path gets them from the structured products of
+    :class:`~workbench.mmpc_condensed.CondensedData`); ``H`` and ``A`` are then not
+    used. Every residual is one vector operation: no loop over rows.
     """
     nz = z.size
     if not math.isfinite(cost):
@@ -93,7 +94,10 @@ def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None) -> Certificate:
     rows = np.concatenate([z, A @ z]) if rows is None else rows
     terms = np.empty((3, nz))  # the three terms of the gradient of the Lagrangian
     terms[0], terms[1] = Hz, f
-    np.matmul(lam[nz:], A, out=terms[2])  # A^T λ_A
+    if ATlam is None:
+        np.matmul(lam[nz:], A, out=terms[2])  # A^T λ_A
+    else:
+        terms[2] = ATlam
     terms[2] += lam[:nz]  # [I; A]^T λ
     scale = 1.0 + np.abs(terms).max()
     stationarity = float(np.abs(terms.sum(axis=0)).max() / scale)  # NaN unless z, λ finite

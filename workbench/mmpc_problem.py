@@ -284,11 +284,11 @@ class MMPCProblem:
         if flag not in DAQP_OPTIMAL:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
         nz, N = data.nz, self.horizon
-        out = data.products @ z  # [Hz; Az; Tc]; a non-finite number fails the check
-        Hz, Az, Tc = out[:nz], out[nz:-N], out[-N:]
+        Hz, Az, Tc = data.products(z)  # a non-finite number fails the check
         cost = float(0.5 * (z @ Hz) + f @ z + const)
         rows = np.concatenate([z, Az])
-        if not certify(data.H, f, data.A, lo, hi, z, lam, cost, Hz, rows).ok:
+        ATlam = data.transposed_product(lam[nz:])
+        if not certify(data.H, f, data.A, lo, hi, z, lam, cost, Hz, rows, ATlam).ok:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
         c = z[:N]
         slack = np.maximum(z[N:], 0.0) if data.soft else np.zeros(N)
