@@ -53,6 +53,27 @@ def test_one_job_runs_here_with_the_same_inherited_objects():
         assert pool.submit(_pid_and, "number").result() == (os.getpid(), 7)
 
 
+@needs_fork
+def test_a_background_pool_of_one_runs_in_another_process():
+    with WorkerPool(1, background=True, number=5) as pool:
+        assert pool.parallel
+        pid, number = pool.submit(_pid_and, "number").result()
+    assert pid != os.getpid() and number == 5
+    with pytest.raises(TypeError, match="background"):
+        WorkerPool(1, background="yes")
+
+
+@needs_fork
+def test_the_dmoc_figures_rendered_in_the_background_are_the_ones_rendered_here():
+    from workbench import report
+
+    sc = wb.paper_scenario()
+    with WorkerPool(1, background=True) as pool:
+        there = pool.submit(report.dmoc_png, "fig2_dmoc_transfer.png", sc).result()
+    assert there == report.dmoc_png("fig2_dmoc_transfer.png", sc)
+    assert there.startswith(b"\x89PNG")
+
+
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_a_failing_task_raises_for_the_caller(jobs):
     with WorkerPool(jobs) as pool:

@@ -30,6 +30,7 @@ defer_scipy_stats()  # before anything imports CVXPY: saves a second of every ru
 
 from ._threads import blas_threads  # noqa: E402
 from .errors import SolveError  # noqa: E402
+from .parallel import WorkerPool  # noqa: E402
 from .scenario import FIELD_HELP, Scenario, load_scenario, paper_scenario, scenario_from_dict  # noqa: E402
 
 #: Upper limit of --steps: 10^5 samples keep the recorded history below ~1 GiB.
@@ -247,15 +248,18 @@ def check_feasible_start(sc: Scenario):
     return study
 
 
-def preflight(args: argparse.Namespace) -> tuple:
-    """Everything the run needs, checked before the first file is written.
+def read_options(args: argparse.Namespace) -> tuple[Scenario, int, int]:
+    """The scenario, the steps and the worker processes the options ask for, checked."""
+    return scenario_from_args(args), _steps(args.steps), _jobs(args.jobs)
 
-    Returns the scenario, the steps, the worker processes and the built study.
+
+def check_run(args: argparse.Namespace, sc: Scenario):
+    """The rest of the checks: solvers, output folders, a feasible start.
+
+    Returns the built :class:`~workbench.policy.Study`. Writes nothing.
     """
     from .outputs import check_output_folder
 
-    sc = scenario_from_args(args)
-    steps = _steps(args.steps)
     check_solvers(sc)
     try:
         check_output_folder(args.out, "--out")
@@ -265,36 +269,56 @@ def preflight(args: argparse.Namespace) -> tuple:
                 raise BadInput(f"--save-scenario {args.save_scenario!r} is a folder")
     except ValueError as err:
         raise BadInput(str(err)) from None
-    jobs = _jobs(args.jobs)
-    return sc, steps, jobs, check_feasible_start(sc)
+    return check_feasible_start(sc)
+
+
+def preflight(args: argparse.Namespace) -> tuple:
+    """Everything the run needs, checked before the first file is written.
+
+    Returns the scenario, the steps, the worker processes and the built study.
+    """
+    sc, steps, jobs = read_options(args)
+    return sc, steps, jobs, check_run(args, sc)
 
 
 def reproduce(
-    sc: Scenario, out: Path, steps: int, progress: bool = True, jobs: int = 1, study=None
+    sc: Scenario,
+    out: Path,
+    steps: int,
+    progress: bool = True,
+    jobs: int = 1,
+    study=None,
+    dmoc: dict | None = None,
 ) -> list[Path]:
     """Run the study for ``sc`` and write every figure and the summary into ``out``.
 
     The closed loops and the figures are independent pieces of work: ``jobs`` forked
     workers do them (:mod:`workbench.parallel`); the DMOC figures while the loops run,
     the study's figures once the loops are done. ``study`` is the scenario's
-    :class:`~workbench.policy.Study` if :func:`preflight` built it.
+    :class:`~workbench.policy.Study` if :func:`preflight` built it. ``dmoc`` maps the
+    names of :data:`~workbench.report.DMOC_FIGURES` to futures of their PNG bytes when
+    they are rendered already (:func:`main` starts them before its checks).
 
     The files are rendered into a staging folder inside ``out`` and appear together at
     the end (:class:`~workbench.outputs.RunFolder`), the summary last. The summary lists
     every file with its SHA-256, the scenario, the workbench version and the time.
     """
     from . import __version__, report
-    from .outputs import RunFolder, file_entries
-    from .parallel import WorkerPool
+    from .outputs import RunFolder, atomic_write_bytes, file_entries
     from .policy import Study
 
     study = report.prepared(Study(sc) if study is None else study)
     with RunFolder(out) as run, WorkerPool(jobs, study=study) as pool:
         stage = run.staging
-        figures = [
-            pool.submit(report.render_dmoc_figure, name, run.staged(name), sc)
-            for name in report.DMOC_FIGURES
-        ]
+        if dmoc is None:
+            figures = [
+                pool.submit(report.render_dmoc_figure, name, run.staged(name), sc)
+                for name in report.DMOC_FIGURES
+            ]
+        else:
+            figures = []
+            for name in report.DMOC_FIGURES:
+                atomic_write_bytes(run.staged(name), dmoc[name].result())
         loops = {r: pool.submit(report.study_run, r, steps) for r in report.study_runs(sc)}
         result = report.assemble(sc, steps, report.collect(loops, progress))
         summary = report.comparison(result)
@@ -331,13 +355,23 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         try:
-            with blas_threads():  # the checks build the MPC: small dense work
-                sc, steps, jobs, study = preflight(args)
+            sc, steps, jobs = read_options(args)
         except BadInput as err:
             rep.error(" ".join(str(err).split()))
-        written = reproduce(
-            sc, Path(args.out), steps, progress=not args.no_progress, jobs=jobs, study=study
-        )
+        # With workers, the DMOC figures need only the scenario: a worker renders them in
+        # memory while this process checks the run and builds the study (one core free).
+        with WorkerPool(1, background=jobs > 1) as side:
+            dmoc = None
+            if side.parallel:
+                from . import report
+
+                dmoc = {n: side.submit(report.dmoc_png, n, sc) for n in report.DMOC_FIGURES}
+            try:
+                with blas_threads():  # the checks build the MPC: small dense work
+                    study = check_run(args, sc)
+            except BadInput as err:
+                rep.error(" ".join(str(err).split()))
+            written = reproduce(sc, Path(args.out), steps, not args.no_progress, jobs, study, dmoc)
         if args.save_scenario is not None:
             sc.save(args.save_scenario)
     except KeyboardInterrupt:

@@ -47,6 +47,7 @@ Everything here is numpy; :mod:`workbench.mmpc_condensed` writes the CVXPY probl
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -171,22 +172,29 @@ def riccati(a, Bd, Qw, R, PN):
     ``a`` (n,) diagonal of :math:`\tilde A`, ``Bd`` (n, N), ``Qw`` (n,) the diagonal of
     the stage weight :math:`Q W`, ``R`` > 0, ``PN`` (n,) the diagonal of :math:`P_N`.
     Returns ``K`` (N, n), ``r`` (N,) and ``P0`` (n, n).
+
+    With :math:`g = \tilde A P_{i+1} B_i` the update is
+    :math:`P_i = \tilde A P_{i+1} \tilde A - s s^T + QW` with :math:`s = g / \sqrt{r_i}`:
+    every term is exactly symmetric in floating point, so :math:`P` stays symmetric
+    without being symmetrized, and it is updated in place (one buffer for the loop).
     """
     n, N = Bd.shape
     P = np.diag(np.asarray(PN, dtype=float))
+    diagonal = P.reshape(-1)[:: n + 1]  # a view of P's diagonal
     aa = np.outer(a, a)
     K = np.empty((N, n))
     r = np.empty(N)
-    diagonal = np.diag_indices(n)
     for i in range(N - 1, -1, -1):
         B = Bd[:, i]
         PB = P @ B
-        r[i] = R + B @ PB
+        ri = R + float(B @ PB)
+        r[i] = ri
         g = a * PB  # Ã^T P B
-        K[i] = -g / r[i]
-        P = aa * P - g[:, None] * (g / r[i])
-        P[diagonal] += Qw
-        P = 0.5 * (P + P.T)
+        np.multiply(g, -1.0 / ri, out=K[i])
+        s = g * (1.0 / math.sqrt(ri))
+        P *= aa
+        P -= np.outer(s, s)
+        diagonal += Qw
     return K, r, P
 
 
@@ -211,24 +219,27 @@ def prediction(
     else:  # no state cost: stabilize with design weights, keep R‖u‖² explicit
         K, _, _ = riccati(a, Bd, np.full(n, R), R, np.zeros(n))
         r, P0 = np.zeros(N), np.zeros((n, n))
-    # X_k = [Φ_k Γ_k] (n, n + N): X_0 = [I 0], X_{k+1} = Ã X_k + B_k (K_k X_k + e_{n+k})
+    # X_k = [Φ_k Γ_k] (n, n + N): X_0 = [I 0], X_{k+1} = Ã X_k + B_k (K_k X_k + e_{n+k}),
+    # each X_k written in place into the kept map (or into one of two buffers)
     keep = 8 * (N + 1) * n * (n + N) <= STATE_MAP_BYTES
-    states = np.empty((N + 1, n, n + N)) if keep else None
-    X = np.zeros((n, n + N))
-    X[:, :n] = np.eye(n)
+    X = np.empty((N + 1, n, n + N)) if keep else np.empty((2, n, n + N))
+    X[0] = 0.0
+    X[0, :, :n] = np.eye(n)
     U = np.empty((N, n + N))
     point = np.empty((N, n + N)) if S is not None else None
+    a_col = a[:, None]
     for k in range(N):
-        if keep:
-            states[k] = X
-        U[k] = K[k] @ X
-        U[k, n + k] += 1.0  # u_k = K_k x_k + c_k
-        X = a[:, None] * X + Bd[:, k, None] * U[k]
+        Xk, Xnext = (X[k], X[k + 1]) if keep else (X[k % 2], X[1 - k % 2])
+        Uk = U[k]
+        np.matmul(K[k], Xk, out=Uk)
+        Uk[n + k] += 1.0  # u_k = K_k x_k + c_k
+        np.multiply(a_col, Xk, out=Xnext)
+        Xnext += np.outer(Bd[:, k], Uk)
         if S is not None:
-            point[k] = S @ X  # S x_{k+1}
+            np.matmul(S, Xnext, out=point[k])  # S x_{k+1}
+    states = X.reshape((N + 1) * n, n + N) if keep else None
+    X = X[N] if keep else X[N % 2]
     if keep:
-        states[N] = X
-        states = states.reshape((N + 1) * n, n + N)
         gain = float(np.abs(states).sum(axis=1).max())  # NaN if the map overflowed
     slow = slice(0, n_unstable)
     return Prediction(

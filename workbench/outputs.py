@@ -75,18 +75,24 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def figure_bytes(fig, fmt: str = "png", **savefig_kwargs) -> bytes:
+    """Render a Matplotlib figure in memory, in format ``fmt``, and close it."""
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, **savefig_kwargs)
+    plt.close(fig)
+    return buf.getvalue()
+
+
 def save_figure(fig, path: str | Path, **savefig_kwargs) -> Path:
     """Render a Matplotlib figure in memory, then write it atomically to ``path``.
 
     The format follows the suffix of ``path`` (e.g. ``.png``). The figure is closed.
     """
-    import matplotlib.pyplot as plt
-
     path = Path(path)
-    buf = io.BytesIO()
-    fig.savefig(buf, format=path.suffix.lstrip(".") or "png", **savefig_kwargs)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
+    data = figure_bytes(fig, path.suffix.lstrip(".") or "png", **savefig_kwargs)
+    return atomic_write_bytes(path, data)
 
 
 def sha256(path: str | Path) -> str:

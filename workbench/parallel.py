@@ -69,6 +69,9 @@ class WorkerPool:
     ----------
     jobs : int
         Worker processes, >= 1.
+    background : bool
+        Fork a worker even for ``jobs=1``, so that the caller goes on with other work
+        while the tasks run (where fork is available). Default False.
     **inherit
         Objects the tasks read with :func:`inherited`; each worker gets them by fork.
 
@@ -77,15 +80,18 @@ class WorkerPool:
     a worker that dies raises :class:`concurrent.futures.process.BrokenProcessPool`.
     """
 
-    def __init__(self, jobs: int, **inherit) -> None:
+    def __init__(self, jobs: int, background: bool = False, **inherit) -> None:
         self.jobs = check.integer_at_least("jobs", jobs, 1)
+        if not isinstance(background, bool):
+            raise TypeError(f"background must be True or False, got {background!r}")
+        self.background = background
         self.inherit = inherit
         self._executor: ProcessPoolExecutor | None = None
 
     def __enter__(self) -> WorkerPool:
         self._saved = dict(_INHERITED)
         _INHERITED.update(self.inherit)
-        if self.jobs > 1 and can_fork():
+        if (self.jobs > 1 or self.background) and can_fork():
             self._executor = ProcessPoolExecutor(
                 max_workers=self.jobs,
                 mp_context=multiprocessing.get_context("fork"),

@@ -73,13 +73,20 @@ def dmoc_figure(name: str, scenario: Scenario):
     raise ValueError(f"name must be one of {DMOC_FIGURES}, got {name!r}")
 
 
-def save_png(fig, path: Path) -> Path:
-    """Write ``fig`` as a slide-sized PNG (1280 px wide), atomically; close it."""
-    from .outputs import save_figure
+def png_bytes(fig) -> bytes:
+    """``fig`` as a slide-sized PNG (1280 px wide), in memory; the figure is closed."""
+    from .outputs import figure_bytes
     from .plots.style import SLIDE_DPI
 
     # zlib level 1: a third of the default's time for files about 25 % larger
-    return save_figure(fig, path, dpi=SLIDE_DPI, pil_kwargs={"compress_level": 1})
+    return figure_bytes(fig, "png", dpi=SLIDE_DPI, pil_kwargs={"compress_level": 1})
+
+
+def save_png(fig, path: Path) -> Path:
+    """Write ``fig`` as a slide-sized PNG (1280 px wide), atomically; close it."""
+    from .outputs import atomic_write_bytes
+
+    return atomic_write_bytes(path, png_bytes(fig))
 
 
 def render_study_figure(name: str, path: Path, result: StudyResult, summary: dict) -> Path:
@@ -90,6 +97,12 @@ def render_study_figure(name: str, path: Path, result: StudyResult, summary: dic
 def render_dmoc_figure(name: str, path: Path, scenario: Scenario) -> Path:
     """Build :func:`dmoc_figure` ``name`` and :func:`save_png` it (a pool task)."""
     return save_png(dmoc_figure(name, scenario), path)
+
+
+def dmoc_png(name: str, scenario: Scenario) -> bytes:
+    """:func:`dmoc_figure` ``name`` as PNG bytes: a pool task that writes no file, so it
+    may run while the main job's checks are still going on."""
+    return png_bytes(dmoc_figure(name, scenario))
 
 
 def fig2_transfer(scenario: Scenario):
