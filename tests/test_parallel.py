@@ -7,6 +7,7 @@ caller, bad ``jobs`` is refused).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from concurrent.futures.process import BrokenProcessPool
 
@@ -72,6 +73,27 @@ def test_the_dmoc_figures_rendered_in_the_background_are_the_ones_rendered_here(
         there = pool.submit(report.dmoc_png, "fig2_dmoc_transfer.png", sc).result()
     assert there == report.dmoc_png("fig2_dmoc_transfer.png", sc)
     assert there.startswith(b"\x89PNG")
+
+
+@needs_fork
+def test_a_transfer_table_solved_in_the_background_is_the_one_solved_here():
+    from workbench.policy import Study, transfer_table
+
+    sc = wb.paper_scenario()
+    with WorkerPool(1, background=True) as pool:
+        there = pool.submit(transfer_table, sc).result()
+    here = transfer_table(sc)
+    assert there.positions == here.positions
+    np.testing.assert_array_equal(there.cost, here.cost)
+    for row_there, row_here in zip(there.trajectory, here.trajectory, strict=True):
+        for q_there, q_here in zip(row_there, row_here, strict=True):
+            np.testing.assert_array_equal(q_there, q_here)
+    study = Study(sc)
+    assert study.with_table(there) is study and study.table is there
+    with pytest.raises(ValueError, match="positions"):
+        Study(dataclasses.replace(sc, positions=(0.2, 0.8))).with_table(there)
+    with pytest.raises(TypeError, match="TransferTable"):
+        Study(sc).with_table({"cost": here.cost})
 
 
 @pytest.mark.parametrize("jobs", [1, 2])

@@ -310,15 +310,12 @@ def reproduce(
     study = report.prepared(Study(sc) if study is None else study)
     with RunFolder(out) as run, WorkerPool(jobs, study=study) as pool:
         stage = run.staging
+        figures = []
         if dmoc is None:
             figures = [
                 pool.submit(report.render_dmoc_figure, name, run.staged(name), sc)
                 for name in report.DMOC_FIGURES
             ]
-        else:
-            figures = []
-            for name in report.DMOC_FIGURES:
-                atomic_write_bytes(run.staged(name), dmoc[name].result())
         loops = {r: pool.submit(report.study_run, r, steps) for r in report.study_runs(sc)}
         result = report.assemble(sc, steps, report.collect(loops, progress))
         summary = report.comparison(result)
@@ -326,6 +323,8 @@ def reproduce(
             pool.submit(report.render_study_figure, name, run.staged(name), result, summary)
             for name in report.STUDY_FIGURES
         ]
+        for name in dmoc or ():  # rendered meanwhile in the background: write them now
+            atomic_write_bytes(run.staged(name), dmoc[name].result())
         for future in figures:
             future.result()
         summary["run"] = {
@@ -358,19 +357,27 @@ def main(argv: list[str] | None = None) -> int:
             sc, steps, jobs = read_options(args)
         except BadInput as err:
             rep.error(" ".join(str(err).split()))
-        # With workers, the DMOC figures need only the scenario: a worker renders them in
-        # memory while this process checks the run and builds the study (one core free).
-        with WorkerPool(1, background=jobs > 1) as side:
-            dmoc = None
-            if side.parallel:
-                from . import report
+        # With workers, the DMOC transfer table and figures need only the scenario: a
+        # worker solves and renders them (in memory) while this process checks the run and
+        # builds the rest of the study, on the core that would be idle. Matplotlib is
+        # imported first, once, for every worker forked from here.
+        from . import report
+        from .policy import transfer_table
 
+        if jobs > 1:
+            report.import_plotting()
+        with WorkerPool(1, background=jobs > 1) as side:
+            table = dmoc = None
+            if side.parallel:  # the study's transfer table first: the loops wait for it
+                table = side.submit(transfer_table, sc)
                 dmoc = {n: side.submit(report.dmoc_png, n, sc) for n in report.DMOC_FIGURES}
             try:
                 with blas_threads():  # the checks build the MPC: small dense work
                     study = check_run(args, sc)
             except BadInput as err:
                 rep.error(" ".join(str(err).split()))
+            if table is not None:
+                study.with_table(table.result())
             written = reproduce(sc, Path(args.out), steps, not args.no_progress, jobs, study, dmoc)
         if args.save_scenario is not None:
             sc.save(args.save_scenario)

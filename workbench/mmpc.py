@@ -294,7 +294,8 @@ def _check_model(model) -> ModalModel:
 def _check_solver(solver) -> str:
     """Return the solver name in upper case if CVXPY has it installed and it takes QPs."""
     name = solver.upper() if isinstance(solver, str) else solver
-    installed = [s for s in QP_SOLVERS if s in cp.installed_solvers()]
+    available = set(cp.installed_solvers())  # once: each call tries every solver's import
+    installed = [s for s in QP_SOLVERS if s in available]
     if name not in installed:
         raise ValueError(
             f"solver must be one of the installed QP solvers {installed}, got {solver!r}"

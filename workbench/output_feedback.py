@@ -69,9 +69,7 @@ def study_with_table(scenario, table):
     """
     from .policy import Study
 
-    study = Study(scenario)
-    study.__dict__["table"] = table  # fills the cached_property
-    return study
+    return Study(scenario).with_table(table)
 
 
 def backed_off_bounds(

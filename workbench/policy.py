@@ -321,6 +321,19 @@ class Study:
     def table(self) -> TransferTable:
         return transfer_table(self.scenario)
 
+    def with_table(self, table: TransferTable) -> Study:
+        """Use ``table`` as this study's DMOC transfer table (solved elsewhere: by another
+        study of the same arm and positions, or by a worker process); returns ``self``."""
+        if not isinstance(table, TransferTable):
+            raise TypeError(f"table must be a TransferTable, got {type(table).__name__}")
+        if tuple(table.positions) != tuple(self.scenario.positions):
+            raise ValueError(
+                f"table is for the positions {tuple(table.positions)}, the scenario has "
+                f"{tuple(self.scenario.positions)}"
+            )
+        self.__dict__["table"] = table  # fills the cached_property
+        return self
+
 
 def simulate(
     scenario: Scenario,

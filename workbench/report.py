@@ -45,6 +45,7 @@ from .report_figures import (  # noqa: F401 - the figures are part of the report
     dmoc_png,
     energy_figure,
     fig2_transfer,
+    import_plotting,
     png_bytes,
     render_dmoc_figure,
     render_study_figure,

@@ -32,6 +32,17 @@ STUDY_FIGURES = (
 DMOC_FIGURES = ("fig2_dmoc_transfer.png", "dmoc_energy.png")
 
 
+def import_plotting() -> None:
+    """Import Matplotlib and the figures' plot modules now (about a second).
+
+    Called before forking workers, so that they all inherit the imported modules
+    instead of each importing them again.
+    """
+    import matplotlib.pyplot  # noqa: F401 - save_figure closes figures through it
+
+    from .plots import dmoc, study  # noqa: F401
+
+
 def study_figure(name: str, result: StudyResult, summary: dict, log: bool = True):
     """One of :data:`STUDY_FIGURES` (Figs. 3–5, the constraint, the comparison) of a study."""
     from .plots import study as plots
