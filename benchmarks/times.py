@@ -10,7 +10,8 @@ Each part is timed by wall clock, as a user waits for it:
   the tests and the site run them (a kernel of this interpreter, in the notebooks'
   folder), with the slowest cells of each (``--cells N``, from nbclient's timing
   metadata), so it is clear what to cut when the total grows;
-* ``reproduce``: ``python -m workbench reproduce`` (the main job) into a temporary folder;
+* ``reproduce``: ``python3 tasks.py reproduce`` (the main job, as the README runs it) into
+  a temporary folder, ``--repeat`` times (3), warm; the best and the median;
 * ``suite`` (``--suite``): ``python -m pytest -n 2`` as ``tasks.py test`` runs it;
   ``--busy`` keeps one core busy meanwhile (a spinning process, stopped at the end), the
   load the README's figure allows for;
@@ -99,9 +100,16 @@ def _timed(cmd: list[str], **kw) -> float:
     return seconds
 
 
-def time_reproduce() -> float:
-    with tempfile.TemporaryDirectory() as tmp:
-        return _timed([sys.executable, "-m", "workbench", "reproduce", "--out", tmp])
+def time_reproduce(repeat: int) -> list[float]:
+    """``repeat`` warm runs of the main job, each the way the README gives it
+    (``python3 tasks.py reproduce``, which checks the venv and starts the job in it)."""
+    tasks = Path(__file__).resolve().parents[1] / "tasks.py"
+    seconds = []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as tmp:
+            seconds.append(_timed(["python3", str(tasks), "reproduce", "--out", tmp]))
+        print(f"  python3 tasks.py reproduce {_fmt(seconds[-1]):>10s}", flush=True)
+    return seconds
 
 
 def time_suite(busy: bool) -> float:
@@ -146,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-notebooks", action="store_true")
     parser.add_argument("--no-reproduce", action="store_true")
     parser.add_argument("--cells", type=int, default=3, help="slowest cells shown per notebook")
+    parser.add_argument("--repeat", type=int, default=3, help="warm runs of reproduce")
     args = parser.parse_args(argv)
 
     print(f"{os.cpu_count()} cores, load averages {os.getloadavg()}", flush=True)
@@ -155,7 +164,9 @@ def main(argv: list[str] | None = None) -> int:
         print("notebooks, one after the other:", flush=True)
         times["notebooks"] = time_notebooks(args.cells)
     if not args.no_reproduce:
-        times["reproduce"] = time_reproduce()
+        runs = time_reproduce(args.repeat)
+        times[f"reproduce, best of {len(runs)}"] = min(runs)
+        times[f"reproduce, median of {len(runs)}"] = float(np.median(runs))
     if args.suite:
         times["suite" + (" (a core busy)" if args.busy else "")] = time_suite(args.busy)
     if args.install:

@@ -76,3 +76,19 @@ def test_deferring_is_a_no_op_once_scipy_stats_is_imported():
 
     assert defer_scipy_stats() is False
     assert sys.modules["scipy.stats"] is scipy.stats
+
+
+def test_the_package_pickles_by_name_and_a_notebook_function_with_it():
+    """otter and the grader pickle a notebook's functions with their globals (dill)."""
+    import pickle
+
+    import workbench as wb
+
+    assert pickle.loads(pickle.dumps(wb)) is wb
+    dill = pytest.importorskip("dill")
+
+    def scenario_modes():
+        return wb.paper_scenario().n_modes
+
+    again = dill.loads(dill.dumps(scenario_modes, recurse=True))
+    assert again() == wb.paper_scenario().n_modes

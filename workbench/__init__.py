@@ -114,5 +114,10 @@ class _Package(types.ModuleType):
     def sweep(self, value) -> None:  # the import system's setattr: keep the function
         pass
 
+    def __reduce__(self):
+        # pickled by name, as dill pickles a plain module (a notebook's functions that
+        # use ``wb`` are pickled with their globals, e.g. by otter and the grader)
+        return importlib.import_module, (self.__name__,)
+
 
 sys.modules[__name__].__class__ = _Package
