@@ -2,8 +2,8 @@
 
 Each submission costs a few fresh interpreters (the grading child, its kernel, the
 re-check child), and most of their CPU time went into imports that no grading step
-uses. Three are cut here, for these processes only; nothing is patched, and every name
-still imports and works when it is used:
+uses. Five are cut here, for these processes only; nothing is patched, and every name
+but the two hidden packages still imports and works when it is used:
 
 ``rfc3987_syntax``
     jsonschema (through nbformat) imports it if it is installed, only to check the
@@ -20,6 +20,14 @@ still imports and works when it is used:
     cvxpy imports it only for ``scipy.stats.entropy`` in one atom that no assignment
     uses; it costs over a second. ``scipy.stats`` is a stand-in that imports the real
     module on first use of any name, and whose ``entropy`` does so when called.
+``otter.export``
+    ``otter.Notebook`` (imported by the grading kernel's first cell) imports it for
+    ``export_notebook``, the PDF export behind ``grader.export()``, which grading never
+    calls; it imports all of nbconvert (about 0.6 s). A stand-in like that of
+    ``scipy.stats``.
+``debugpy``
+    ipykernel imports it (about 0.4 s) to offer a debugger to JupyterLab; nobody debugs
+    a grading kernel, so it is hidden and ipykernel starts without one.
 """
 
 import importlib
@@ -29,6 +37,7 @@ import sys
 import types
 
 sys.modules.setdefault("rfc3987_syntax", None)
+sys.modules.setdefault("debugpy", None)
 
 
 # -- otter: the package without its eager top-level imports ------------------------------
@@ -62,42 +71,59 @@ def _lazy_otter() -> None:
     sys.modules["otter"] = otter
 
 
-# -- scipy.stats: imported when first used -----------------------------------------------
+# -- scipy.stats and otter.export: imported when first used ------------------------------
 
 
-class _LazyStats(types.ModuleType):
-    """Stands in for ``scipy.stats`` until a name of it is used."""
+class _LazyModule(types.ModuleType):
+    """Stands in for a package until a name of it is used; then the real one is imported.
+
+    ``_calls`` are the functions other modules import by name at import time
+    (``from package import f``): they get a forwarding function, which imports the
+    real package when it is called.
+    """
+
+    _calls: frozenset = frozenset()
 
     def __getattr__(self, name):
-        if name == "entropy":  # cvxpy's ``from scipy.stats import entropy``
-            return _entropy
-        return getattr(_real_stats(), name)
+        if name in self._calls:
+            return _forward(self.__name__, name)
+        return getattr(_real(self.__name__), name)
 
 
-def _real_stats() -> types.ModuleType:
-    if isinstance(sys.modules.get("scipy.stats"), _LazyStats):
-        del sys.modules["scipy.stats"]
-    return importlib.import_module("scipy.stats")
+def _real(name: str) -> types.ModuleType:
+    if isinstance(sys.modules.get(name), _LazyModule):
+        del sys.modules[name]
+    return importlib.import_module(name)
 
 
-def _entropy(*args, **kwargs):
-    return _real_stats().entropy(*args, **kwargs)
+def _forward(module: str, name: str):
+    def call(*args, **kwargs):
+        return getattr(_real(module), name)(*args, **kwargs)
+
+    call.__name__ = call.__qualname__ = name
+    return call
 
 
-def _lazy_scipy_stats() -> None:
-    scipy = importlib.util.find_spec("scipy")  # found, not executed
-    if scipy is None or "scipy.stats" in sys.modules:
+def _lazy(full: str, calls: tuple[str, ...] = ()) -> None:
+    """Put a stand-in for the package ``full`` into ``sys.modules``; nothing is executed."""
+    parent, _, name = full.rpartition(".")
+    where = None
+    if parent:
+        found = importlib.util.find_spec(parent)  # found, not executed
+        if found is None or not found.submodule_search_locations:
+            return
+        where = found.submodule_search_locations
+    spec = importlib.machinery.PathFinder.find_spec(full, where)
+    if spec is None or not spec.submodule_search_locations or full in sys.modules:
         return
-    where = scipy.submodule_search_locations
-    spec = importlib.machinery.PathFinder.find_spec("scipy.stats", where)
-    if spec is None:
-        return
-    stand_in = _LazyStats("scipy.stats")
-    # a package: ``from scipy.stats import entropy`` then looks the name up, not a file
+    stand_in = _LazyModule(full)
+    stand_in._calls = frozenset(calls)
+    # a package: ``from package import f`` then looks the name up, not a file
     stand_in.__path__ = list(spec.submodule_search_locations)
     stand_in.__file__ = spec.origin  # looked up by ipykernel for every module
-    sys.modules["scipy.stats"] = stand_in
+    sys.modules[full] = stand_in
 
 
 _lazy_otter()
-_lazy_scipy_stats()
+_lazy("scipy.stats", calls=("entropy",))  # cvxpy's ``from scipy.stats import entropy``
+_lazy("otter.export", calls=("export_notebook",))  # otter.check.notebook's import
