@@ -152,16 +152,20 @@ def test_the_autograder_zip_is_self_contained(assigned, tmp_path):
     drop = ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONDONTWRITEBYTECODE")
     clean = {k: v for k, v in os.environ.items() if k not in drop}
     clean["MPLBACKEND"] = "Agg"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, env=clean)
     py = venv / "bin" / "python"
     # uv (a test dependency) installs the same requirements as pip would, in a fraction
-    # of the time; pip is the fallback where uv is missing.
+    # of the time, into a venv without pip of its own (ensurepip alone took 12 CPU
+    # seconds); pip is the fallback where uv is missing. Neither compiles the installed
+    # files: the first imports compile only the modules grading uses (compiling all of
+    # them up front took 77 CPU seconds).
     uv = Path(sys.executable).with_name("uv")
-    installer = (
-        [str(uv), "pip", "install", "--quiet", "--python", str(py)]
-        if uv.exists()
-        else [str(py), "-m", "pip", "install", "-q", "--no-compile"]
-    )
+    if uv.exists():
+        venv_cmd = [sys.executable, "-m", "venv", "--without-pip", str(venv)]
+        installer = [str(uv), "pip", "install", "--quiet", "--python", str(py)]
+    else:
+        venv_cmd = [sys.executable, "-m", "venv", str(venv)]
+        installer = [str(py), "-m", "pip", "install", "-q", "--no-compile"]
+    subprocess.run(venv_cmd, check=True, env=clean)
     proc = subprocess.run(
         [*installer, "jupyter_server", *pip],
         env=clean,
@@ -171,8 +175,9 @@ def test_the_autograder_zip_is_self_contained(assigned, tmp_path):
         timeout=1200,
     )
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
+    # where the venv finds the workbench (found, not imported: otter run imports it)
     where = subprocess.run(
-        [str(py), "-c", "import workbench; print(workbench.__file__)"],
+        [str(py), "-c", "import importlib.util as u; print(u.find_spec('workbench').origin)"],
         env=clean,
         cwd=tmp_path,
         capture_output=True,
