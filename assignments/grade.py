@@ -255,7 +255,9 @@ class Grader:
             if scores is None:
                 row["flags"] = "; ".join(flags)
                 return self._failed(row, cause)
-            re_scores, re_cause = (None, None) if self.args.no_recheck else self._recheck(work)
+            re_scores, re_cause = (
+                (None, None) if self.args.no_recheck else self._recheck(work, _passed(result))
+            )
         finally:
             shutil.rmtree(work.parent, ignore_errors=True)
         if not self.args.no_recheck:
@@ -302,8 +304,14 @@ class Grader:
         )
         return scores, None
 
-    def _recheck(self, graded: Path) -> tuple[dict | None, str | None]:
-        """Scores of the variables the grade child exported, checked in a fresh child."""
+    def _recheck(self, graded: Path, passed: dict) -> tuple[dict | None, str | None]:
+        """Scores of the variables the grade child exported, checked in a fresh child.
+
+        ``passed`` maps a question to the kernel's pass/fail of each of its tests, by
+        otter's test name: the fresh child skips the tests that failed in the kernel. A
+        test that failed there scores nothing either way (a question scores the lower
+        of the two results), and a forged kernel result can only make it run more tests.
+        """
         export = graded / "export"
 
         def fill(work: Path) -> tuple[str, ...]:
@@ -318,7 +326,7 @@ class Grader:
                     shutil.copyfile(p, work / "export" / p.name)
             return (*protected, "export")
 
-        result, cause, work = self.run_child("recheck", fill, {})
+        result, cause, work = self.run_child("recheck", fill, {"passed": passed})
         try:
             return self._validate(result, cause)
         finally:
@@ -339,6 +347,16 @@ class Grader:
             running = list(self.children)
         for proc in running:
             _kill(proc)
+
+
+def _passed(result: dict) -> dict[str, dict[str, bool]]:
+    """The kernel's ``{question: {test: passed}}`` from a validated result (bools only)."""
+    passed = {}
+    for q, entry in result["questions"].items():
+        tests = entry.get("tests")
+        if isinstance(tests, dict):
+            passed[q] = {str(t): v for t, v in tests.items() if isinstance(v, bool)}
+    return passed  # a test left out is re-checked
 
 
 def _read_capped(fd: int, chunks: list[bytes]) -> None:

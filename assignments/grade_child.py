@@ -109,7 +109,10 @@ def recheck(spec: dict, here: Path) -> dict:
     collects the test functions; each is then called with the exported variables its
     arguments name and passes if it returns without an exception. Points as in otter: a
     case's own ``points``, else an equal share of what the file's ``points`` leaves (one
-    point per file if neither is given).
+    point per file if neither is given). ``spec["passed"]`` (the kernel's pass/fail of
+    each test, by otter's test name: its ``name``, else ``"q1 - 2"`` for the second
+    test of ``q1``) skips the tests that failed in the kernel: they count as failed
+    here too, which changes no score (a question scores the lower of the two results).
     """
     import types
 
@@ -129,7 +132,7 @@ def recheck(spec: dict, here: Path) -> dict:
 
         def test_case(name=None, points=None, hidden=False, _cases=cases, **_):
             def collect(fn):
-                _cases.append((name or fn.__name__, points, fn))
+                _cases.append((name, points, fn))
                 return fn
 
             return collect
@@ -144,20 +147,24 @@ def recheck(spec: dict, here: Path) -> dict:
         given = sum(p for _, p, _ in cases if p is not None)
         unset = [c for c in cases if c[1] is None]
         share = ((file_points if file_points is not None else 1) - given) / max(len(unset), 1)
+        name = scope.get("name", path.stem)
+        kernel = spec.get("passed", {}).get(name, {})
         score, possible, tests = 0.0, 0.0, {}
-        for case_name, points, test in cases:
+        for i, (label, points, test) in enumerate(cases):
             worth = float(points if points is not None else share)
             code = test.__code__
             names = code.co_varnames[: code.co_argcount]
-            try:
-                test(*(env[n] for n in names))
-                passed = True
-            except BaseException:  # noqa: BLE001  (a failing or missing answer)
-                passed = False
+            case_name = label or test.__name__
+            passed = False
+            if kernel.get(label or f"{name} - {i + 1}") is not False:  # otter's name
+                try:
+                    test(*(env[n] for n in names))
+                    passed = True
+                except BaseException:  # noqa: BLE001  (a failing or missing answer)
+                    pass
             possible += worth
             score += worth if passed else 0.0
             tests[case_name] = passed
-        name = scope.get("name", path.stem)
         total = float(file_points) if file_points is not None else possible
         questions[name] = {"score": score, "possible": total, "tests": tests}
     return {"questions": questions}

@@ -434,3 +434,56 @@ def test_a_hang_times_out_and_a_killed_grader_resumes_and_cleans_up(batch, tmp_p
     with out.open(encoding="utf-8") as fh:
         rows = {r["file"]: r for r in csv.DictReader(fh)}
     assert total(rows["a.ipynb"]) == 5 and rows["b.ipynb"]["error"] == "timeout"
+
+
+def test_the_recheck_runs_only_what_passed_in_the_kernel(tmp_path):
+    """A test that failed in the kernel scores 0 either way: the fresh child skips it.
+
+    Each test of this file leaves a mark when it runs; the kernel's result says the
+    first failed and says nothing of the third, so the second and third run.
+    """
+    here = tmp_path / "work"
+    (here / "submission" / "tests").mkdir(parents=True)
+    (here / "export").mkdir()
+    (here / "submission" / "tests" / "q1.py").write_text(
+        textwrap.dedent("""\
+        from otter.test_files import test_case
+
+        name = "q1"
+        points = 3
+
+        def mark(label):
+            open(label, "w").close()
+
+        @test_case(points=1)
+        def test_one(x):
+            mark("ran_one")
+
+        @test_case(points=1)
+        def test_two(x):
+            mark("ran_two")
+
+        @test_case(points=1, name="third")
+        def test_three(x):
+            mark("ran_three")
+        """),
+        encoding="utf-8",
+    )
+    code = textwrap.dedent(f"""\
+        import json, sys
+        from pathlib import Path
+        import dill
+        sys.path.insert(0, {str(ROOT / "assignments")!r})
+        import grade_child
+        here = Path({str(here)!r})
+        (here / "export" / "x.pkl").write_bytes(dill.dumps(1))
+        spec = {{"passed": {{"q1": {{"q1 - 1": False, "q1 - 2": True}}}}}}
+        print(json.dumps(grade_child.recheck(spec, here)))
+        """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    q1 = json.loads(proc.stdout)["questions"]["q1"]
+    assert q1["tests"] == {"test_one": False, "test_two": True, "third": True}
+    assert q1["score"] == 2 and q1["possible"] == 3
+    ran = sorted(p.name for p in (here / "submission").glob("ran_*"))
+    assert ran == ["ran_three", "ran_two"]
