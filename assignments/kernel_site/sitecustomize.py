@@ -2,7 +2,7 @@
 
 Each submission costs a few fresh interpreters (the grading child, its kernel, the
 re-check child), and most of their CPU time went into imports that no grading step
-uses. Five are cut here, for these processes only; nothing is patched, and every name
+uses. Seven are cut here, for these processes only; nothing is patched, and every name
 but the two hidden packages still imports and works when it is used:
 
 ``rfc3987_syntax``
@@ -25,6 +25,12 @@ but the two hidden packages still imports and works when it is used:
     ``export_notebook``, the PDF export behind ``grader.export()``, which grading never
     calls; it imports all of nbconvert (about 0.6 s). A stand-in like that of
     ``scipy.stats``.
+``nbconvert`` and ``nbconvert.exporters``
+    The grading child runs the notebook with ``nbconvert.preprocessors``; importing
+    that runs ``nbconvert/__init__.py``, which imports every exporter and filter (a
+    markdown parser among them): about 0.6 s. Both packages are stand-ins, so only the
+    preprocessors are imported; ``PythonExporter``, which otter's grading imports by
+    name for a mode ``grade.py`` does not use, is forwarded like ``entropy``.
 ``debugpy``
     ipykernel imports it (about 0.4 s) to offer a debugger to JupyterLab; nobody debugs
     a grading kernel, so it is hidden and ipykernel starts without one.
@@ -71,7 +77,7 @@ def _lazy_otter() -> None:
     sys.modules["otter"] = otter
 
 
-# -- scipy.stats and otter.export: imported when first used ------------------------------
+# -- scipy.stats, otter.export, nbconvert: imported when first used ----------------------
 
 
 class _LazyModule(types.ModuleType):
@@ -85,9 +91,9 @@ class _LazyModule(types.ModuleType):
     _calls: frozenset = frozenset()
 
     def __getattr__(self, name):
-        if name in self._calls:
+        if name in self._calls and sys.modules.get(self.__name__) is self:
             return _forward(self.__name__, name)
-        return getattr(_real(self.__name__), name)
+        return getattr(_real(self.__name__), name)  # and once real, the real names
 
 
 def _real(name: str) -> types.ModuleType:
@@ -121,9 +127,12 @@ def _lazy(full: str, calls: tuple[str, ...] = ()) -> None:
     # a package: ``from package import f`` then looks the name up, not a file
     stand_in.__path__ = list(spec.submodule_search_locations)
     stand_in.__file__ = spec.origin  # looked up by ipykernel for every module
+    stand_in.__spec__ = spec  # where a subpackage's stand-in finds its parent
     sys.modules[full] = stand_in
 
 
 _lazy_otter()
 _lazy("scipy.stats", calls=("entropy",))  # cvxpy's ``from scipy.stats import entropy``
 _lazy("otter.export", calls=("export_notebook",))  # otter.check.notebook's import
+_lazy("nbconvert")  # the grading child needs nbconvert.preprocessors only
+_lazy("nbconvert.exporters", calls=("PythonExporter",))  # otter.execute.preprocessor's
