@@ -361,10 +361,17 @@ def test_source_flags():
         ("import os\nos.kill(1, 9)", "processes"),
         ("open('/proc/1/cmdline')", "interpreter"),
         ("open('tests/q1.py', 'w')", "tests folder"),
+        # replaces what the hidden tests compute their truths with, from an unpickled
+        # variable or an exported function in the re-check too
+        ("import workbench.policy as p\np.simulate = lambda *a, **k: None", "imported module"),
+        ("class Gain(float):\n    def __reduce__(self):\n        return (float, (1.0,))", "hooks"),
     ]:
         flags = tamper.suspicious_source(notebook([code]).encode())
         assert any(what in f for f in flags), (code, flags)
     assert tamper.suspicious_source(b"\xff") == ["not a readable notebook"]
+    # a variant of the scenario, or a plotting setting, is no patch
+    plain = ["import matplotlib.pyplot as plt\nplt.rcParams['figure.dpi'] = 80", "sc.horizon = 60"]
+    assert tamper.suspicious_source(notebook(plain).encode()) == []
 
 
 def test_garbage_results_are_rows_marked_tampered():
