@@ -80,6 +80,19 @@ def patches_a_module(codes: list[str]) -> bool:
             if isinstance(node, ast.Import | ast.ImportFrom):
                 for alias in node.names:
                     imported.add((alias.asname or alias.name).split(".")[0])
+    aliases = [  # ``q = p`` or ``q = wb.policy``: q is a module too
+        (target.id, node.value)
+        for tree in trees
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Name | ast.Attribute)
+        for target in node.targets
+        if isinstance(target, ast.Name)
+    ]
+    grew = True
+    while grew:
+        new = {name for name, value in aliases if _root(value) in imported} - imported
+        imported |= new
+        grew = bool(new)
     for tree in trees:
         for node in ast.walk(tree):
             if isinstance(node, ast.Assign | ast.Delete):
