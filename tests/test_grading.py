@@ -361,10 +361,17 @@ def test_source_flags():
         ("import os\nos.kill(1, 9)", "processes"),
         ("open('/proc/1/cmdline')", "interpreter"),
         ("open('tests/q1.py', 'w')", "tests folder"),
+        # replaces what the hidden tests compute their truths with, from an unpickled
+        # variable or an exported function in the re-check too
+        ("import workbench.policy as p\np.simulate = lambda *a, **k: None", "imported module"),
+        ("class Gain(float):\n    def __reduce__(self):\n        return (float, (1.0,))", "hooks"),
     ]:
         flags = tamper.suspicious_source(notebook([code]).encode())
         assert any(what in f for f in flags), (code, flags)
     assert tamper.suspicious_source(b"\xff") == ["not a readable notebook"]
+    # a variant of the scenario, or a plotting setting, is no patch
+    plain = ["import matplotlib.pyplot as plt\nplt.rcParams['figure.dpi'] = 80", "sc.horizon = 60"]
+    assert tamper.suspicious_source(notebook(plain).encode()) == []
 
 
 def test_garbage_results_are_rows_marked_tampered():
@@ -434,3 +441,56 @@ def test_a_hang_times_out_and_a_killed_grader_resumes_and_cleans_up(batch, tmp_p
     with out.open(encoding="utf-8") as fh:
         rows = {r["file"]: r for r in csv.DictReader(fh)}
     assert total(rows["a.ipynb"]) == 5 and rows["b.ipynb"]["error"] == "timeout"
+
+
+def test_the_recheck_runs_only_what_passed_in_the_kernel(tmp_path):
+    """A test that failed in the kernel scores 0 either way: the fresh child skips it.
+
+    Each test of this file leaves a mark when it runs; the kernel's result says the
+    first failed and says nothing of the third, so the second and third run.
+    """
+    here = tmp_path / "work"
+    (here / "submission" / "tests").mkdir(parents=True)
+    (here / "export").mkdir()
+    (here / "submission" / "tests" / "q1.py").write_text(
+        textwrap.dedent("""\
+        from otter.test_files import test_case
+
+        name = "q1"
+        points = 3
+
+        def mark(label):
+            open(label, "w").close()
+
+        @test_case(points=1)
+        def test_one(x):
+            mark("ran_one")
+
+        @test_case(points=1)
+        def test_two(x):
+            mark("ran_two")
+
+        @test_case(points=1, name="third")
+        def test_three(x):
+            mark("ran_three")
+        """),
+        encoding="utf-8",
+    )
+    code = textwrap.dedent(f"""\
+        import json, sys
+        from pathlib import Path
+        import dill
+        sys.path.insert(0, {str(ROOT / "assignments")!r})
+        import grade_child
+        here = Path({str(here)!r})
+        (here / "export" / "x.pkl").write_bytes(dill.dumps(1))
+        spec = {{"passed": {{"q1": {{"q1 - 1": False, "q1 - 2": True}}}}}}
+        print(json.dumps(grade_child.recheck(spec, here)))
+        """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    q1 = json.loads(proc.stdout)["questions"]["q1"]
+    assert q1["tests"] == {"test_one": False, "test_two": True, "third": True}
+    assert q1["score"] == 2 and q1["possible"] == 3
+    ran = sorted(p.name for p in (here / "submission").glob("ran_*"))
+    assert ran == ["ran_three", "ran_two"]
