@@ -58,7 +58,7 @@ def reference() -> float:
 
 def _fmt(seconds: float) -> str:
     if seconds < 90:
-        return f"{seconds:.0f} s"
+        return f"{seconds:.1f} s"
     return f"{int(seconds // 60)} min {seconds % 60:02.0f} s"
 
 
