@@ -38,7 +38,7 @@ NEEDS = {"reproduce": "runtime", "notebooks": "notebooks", "site": "notebooks", 
 INSTALL_COST = {"runtime": (3, 570), "notebooks": (2, 260), "test": (2, 340)}
 #: How long each task runs on 2 cores, from ``benchmarks/times.py`` (the README's times).
 RUN_TIME = {
-    "reproduce": "about 20 seconds",
+    "reproduce": "about 8 seconds",
     "notebooks": "",
     "site": "about 2 to 5 minutes (it runs every notebook)",
     "test": "about 10 minutes on a quiet machine",
