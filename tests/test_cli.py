@@ -165,9 +165,14 @@ def test_an_interrupted_run_leaves_the_folder_as_it_was(tmp_path, signum):
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
+        # Ctrl-C as in a terminal: a test run started in the background (`&`) ignores
+        # SIGINT, and its children would inherit that
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 120
-    while not list(out.glob(".staging-*/fig2_dmoc_transfer.png")):  # mid-run
+    # mid-run: the staging folder exists from the start of the loops (several seconds
+    # before the end); the figures are written into it only after the loops
+    while not list(out.glob(".staging-*")):
         assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
         time.sleep(0.05)
     proc.send_signal(signum)
