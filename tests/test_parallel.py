@@ -54,25 +54,6 @@ def test_one_job_runs_here_with_the_same_inherited_objects():
         assert pool.submit(_pid_and, "number").result() == (os.getpid(), 7)
 
 
-def _blocked_signals():
-    import signal
-
-    return set(signal.pthread_sigmask(signal.SIG_BLOCK, []))
-
-
-@needs_fork
-def test_signals_are_held_back_only_while_the_workers_are_forked():
-    """Ctrl-C or SIGTERM during fork would be lost in an at-fork hook; afterwards the
-    parent and the workers take both again (a worker must die on terminate())."""
-    import signal
-
-    before = _blocked_signals()
-    with WorkerPool(2) as pool:
-        assert _blocked_signals() == before
-        in_worker = pool.submit(_blocked_signals).result()
-    assert not {signal.SIGINT, signal.SIGTERM} & in_worker
-
-
 @needs_fork
 def test_a_background_pool_of_one_runs_in_another_process():
     with WorkerPool(1, background=True, number=5) as pool:

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 
@@ -51,17 +50,14 @@ def can_fork() -> bool:
     return "fork" in multiprocessing.get_all_start_methods()
 
 
-#: Signals held back while the workers are forked (see :meth:`WorkerPool.__enter__`).
-_HELD = {signal.SIGINT, signal.SIGTERM}
-
-
 def _init_worker() -> None:
     """A worker leaves Ctrl-C and SIGTERM to its parent, which stops the pool."""
+    import signal
+
     from threadpoolctl import threadpool_limits
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)  # forked with them held back
 
     threadpool_limits(limits=LIBRARY_BLAS_THREADS, user_api="blas")  # for the worker's life
 
@@ -101,18 +97,6 @@ class WorkerPool:
                 mp_context=multiprocessing.get_context("fork"),
                 initializer=_init_worker,
             )
-            # Fork every worker now (the first task starts them all), with Ctrl-C and
-            # SIGTERM held back: a signal whose handler raises while fork runs its
-            # at-fork hooks is reported as "ignored" and lost, and the run would go on.
-            # Held back, it arrives right after, where it stops the pool as it should.
-            held = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
-            try:
-                self._executor.submit(int).result()
-            except BaseException as err:  # a worker failed to start: stop, restore, raise
-                self.__exit__(type(err), err, err.__traceback__)
-                raise
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, held)
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
