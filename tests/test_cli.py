@@ -170,11 +170,14 @@ def test_an_interrupted_run_leaves_the_folder_as_it_was(tmp_path, signum):
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 120
-    # mid-run: the staging folder exists from the start of the loops (several seconds
-    # before the end); the figures are written into it only after the loops
+    # mid-run: the staging folder exists from the start of the loops, several seconds
+    # before the end (the figures are written into it only after the loops); a second
+    # later the workers are forked and the loops run
     while not list(out.glob(".staging-*")):
         assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
         time.sleep(0.05)
+    time.sleep(1.0)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode != 0 and b"Traceback" not in err
