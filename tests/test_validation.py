@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import workbench as wb
@@ -97,6 +97,7 @@ DMOC_ARGS = ["start", "end", "steps", "dt", "alpha", "v_start", "v_end"]
 
 @FAST
 @given(argument=st.sampled_from([*DMOC_ARGS, "force_bounds", "velocity_bounds"]), value=junk)
+@example(argument="dt", value=2.6338134806513746e-197)  # T**2 underflowed: ZeroDivisionError
 def test_build_dmoc_and_solve(argument, value):
     kwargs = dict(arm=wb.Arm(1.0, 0.1, 2.0), start=0.1, end=0.3, steps=6, dt=0.1)
     kwargs[argument] = value

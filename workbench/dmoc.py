@@ -266,7 +266,7 @@ def build_dmoc(
         finite_scales = all(
             math.isfinite(1e8 * x) and x > 0 for x in (sc.distance, sc.time, sc.force, sc.cost)
         )
-    except OverflowError:
+    except (OverflowError, ZeroDivisionError):  # T**2 overflows, or underflows to 0
         finite_scales = False
     if not finite_scales:
         raise ValueError(
