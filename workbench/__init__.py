@@ -3,7 +3,8 @@
 The modules follow the paper:
 
 * :mod:`workbench.dmoc` — the actuator arm and its DMOC quadratic program (§II-A).
-* :mod:`workbench.galerkin` — the PDE, its modal basis and exact discretization (§II-B, C).
+* :mod:`workbench.pde` — the reaction-diffusion PDE and its eigenpairs (§II-B).
+* :mod:`workbench.galerkin` — its modal basis and exact discretization (§II-B, C).
 * :mod:`workbench.plant` — an independent high-fidelity plant used as the truth.
 * :mod:`workbench.mmpc` — modal MPC with slack-softened point-state constraints (§II-D).
 * :mod:`workbench.observer`, :mod:`workbench.output_feedback` — point sensors, a modal
@@ -26,7 +27,7 @@ from typing import TYPE_CHECKING
 _EXPORTS = {
     "Arm": "dmoc", "DMOCProblem": "dmoc", "TransferSolution": "dmoc", "build_dmoc": "dmoc",
     "InfeasibleError": "errors", "SolveError": "errors",
-    "ModalModel": "galerkin", "ReactionDiffusion": "galerkin",
+    "ModalModel": "galerkin", "ReactionDiffusion": "pde",
     "dynamics_constraints": "galerkin", "modal_model": "galerkin",
     "MMPCProblem": "mmpc", "MMPCSolution": "mmpc", "build_mmpc": "mmpc",
     "Observer": "observer", "build_observer": "observer",
@@ -39,9 +40,10 @@ _EXPORTS = {
 if TYPE_CHECKING:  # the same names, for type checkers and editors
     from .dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
     from .errors import InfeasibleError, SolveError
-    from .galerkin import ModalModel, ReactionDiffusion, dynamics_constraints, modal_model
+    from .galerkin import ModalModel, dynamics_constraints, modal_model
     from .mmpc import MMPCProblem, MMPCSolution, build_mmpc
     from .observer import Observer, build_observer
+    from .pde import ReactionDiffusion
     from .plant import FiniteElementPlant, ModalPlant, PlantRun
     from .policy import simulate
     from .scenario import Scenario, load_scenario, paper_scenario
