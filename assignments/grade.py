@@ -18,13 +18,15 @@ hands back a JSON result, which the grader validates.
 
 Otter runs the tests inside the student's kernel, where a submission can cheat. So each
 submission's exported variables are re-checked in a second, fresh child that never runs
-the notebook, against pristine tests; a question scores the lower of the two results,
-and any difference, and any source that touches the grader's internals, is flagged
-(``flags`` column, and a list for review at the end).
+the notebook, against pristine tests (``recheck.py``: the submission's functions run in
+a process of their own, which hands back data only); a question scores the lower of the
+two results, and any difference, and any source that touches the grader's internals, is
+flagged (``flags`` column, and a list for review at the end).
 
 A hang, a crash, a kill or a garbage result becomes that submission's row, with the
-cause in the ``error`` column (``timeout``, ``memory``, ``died``, ``tampered``); the batch
-goes on. The table is rewritten atomically after every row, and a grader that was
+cause in the ``error`` column (``timeout``, ``memory``, ``died``, ``tampered``; with
+``recheck`` before it when the re-check failed, which leaves no score confirmed); the
+batch goes on. The table is rewritten atomically after every row, and a grader that was
 stopped resumes from it: rows already in the table are not graded again.
 """
 
@@ -262,7 +264,12 @@ class Grader:
             shutil.rmtree(work.parent, ignore_errors=True)
         if not self.args.no_recheck:
             if re_scores is None:
+                # The re-check runs only trusted code and survives whatever the
+                # submission's functions do in their own process; when it still fails,
+                # nothing confirms the kernel's scores, so none of them count.
                 flags.append(f"recheck failed ({re_cause})")
+                row["flags"] = "; ".join(flags)
+                return self._failed(row, f"recheck {re_cause}")
             else:
                 for q in scores:
                     if not math.isclose(scores[q], re_scores[q], abs_tol=1e-9):
@@ -326,7 +333,8 @@ class Grader:
                     shutil.copyfile(p, work / "export" / p.name)
             return (*protected, "export")
 
-        result, cause, work = self.run_child("recheck", fill, {"passed": passed})
+        extra = {"passed": passed, "timeout": self.args.timeout}
+        result, cause, work = self.run_child("recheck", fill, extra)
         try:
             return self._validate(result, cause)
         finally:

@@ -13,8 +13,10 @@ then does one of
     and, in a cell appended to the notebook, export the variables the tests take as
     arguments (one ``dill`` file each) for the re-check;
 ``recheck``
-    in a fresh interpreter that never runs the notebook, load those exported variables
-    and run pristine copies of the tests against them.
+    in a fresh interpreter that never runs the notebook, run pristine copies of the
+    tests against those exported variables (:mod:`recheck`: the variables are loaded,
+    and the submission's functions called, in a separate process that hands back data
+    only).
 
 The result is one JSON object written to the pipe, which no process the submission
 starts inherits. The grader validates it and never unpickles anything.
@@ -29,7 +31,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import sandbox  # noqa: E402  (this folder, on the path just above)
+# this folder, on the path just above; imported before the sandbox hides it
+import sandbox  # noqa: E402
+from recheck import run as recheck  # noqa: E402  (the ``recheck`` task)
 
 EXPORT_CELL = """\
 def __export_for_recheck(names, folder):
@@ -100,74 +104,6 @@ def grade(spec: dict, here: Path) -> dict:
     result["memory_error"] = "MemoryError" in outputs
     result["dead_kernel"] = "DeadKernelError" in outputs
     return result
-
-
-def recheck(spec: dict, here: Path) -> dict:
-    """Scores of the exported variables under pristine tests, without otter's runner.
-
-    The test files are executed with a stand-in ``otter.test_files.test_case`` that only
-    collects the test functions; each is then called with the exported variables its
-    arguments name and passes if it returns without an exception. Points as in otter: a
-    case's own ``points``, else an equal share of what the file's ``points`` leaves (one
-    point per file if neither is given). ``spec["passed"]`` (the kernel's pass/fail of
-    each test, by otter's test name: its ``name``, else ``"q1 - 2"`` for the second
-    test of ``q1``) skips the tests that failed in the kernel: they count as failed
-    here too, which changes no score (a question scores the lower of the two results).
-    """
-    import types
-
-    import dill
-
-    env = {}
-    for path in sorted((here / "export").glob("*.pkl")):
-        try:
-            with path.open("rb") as fh:
-                env[path.stem] = dill.load(fh)
-        except Exception as exc:  # a variable that does not load counts as missing
-            print(f"could not load {path.stem}: {exc!r}", file=sys.stderr)
-    os.chdir(here / "submission")
-    questions = {}
-    for path in sorted(Path("tests").glob("*.py")):
-        cases = []
-
-        def test_case(name=None, points=None, hidden=False, _cases=cases, **_):
-            def collect(fn):
-                _cases.append((name, points, fn))
-                return fn
-
-            return collect
-
-        stub = types.ModuleType("otter.test_files")
-        stub.test_case = test_case
-        sys.modules["otter"] = types.ModuleType("otter")
-        sys.modules["otter.test_files"] = stub
-        scope = {"__name__": f"recheck_{path.stem}"}
-        exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), scope)
-        file_points = scope.get("points")
-        given = sum(p for _, p, _ in cases if p is not None)
-        unset = [c for c in cases if c[1] is None]
-        share = ((file_points if file_points is not None else 1) - given) / max(len(unset), 1)
-        name = scope.get("name", path.stem)
-        kernel = spec.get("passed", {}).get(name, {})
-        score, possible, tests = 0.0, 0.0, {}
-        for i, (label, points, test) in enumerate(cases):
-            worth = float(points if points is not None else share)
-            code = test.__code__
-            names = code.co_varnames[: code.co_argcount]
-            case_name = label or test.__name__
-            passed = False
-            if kernel.get(label or f"{name} - {i + 1}") is not False:  # otter's name
-                try:
-                    test(*(env[n] for n in names))
-                    passed = True
-                except BaseException:  # noqa: BLE001  (a failing or missing answer)
-                    pass
-            possible += worth
-            score += worth if passed else 0.0
-            tests[case_name] = passed
-        total = float(file_points) if file_points is not None else possible
-        questions[name] = {"score": score, "possible": total, "tests": tests}
-    return {"questions": questions}
 
 
 def main() -> None:

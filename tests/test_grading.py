@@ -71,6 +71,20 @@ BLANK = ["square = ...", "cube = ..."]
 HIDDEN_MARK = "test_square_hidden"  # a string only the hidden tests hold
 
 
+#: full marks in the kernel, whatever the answers: otter's runner says every test passed
+PATCH_RUNNER = textwrap.dedent("""\
+    from otter.test_files.exception_test import ExceptionTestFile
+    from otter.test_files.abstract_test import TestCaseResult
+    _run = ExceptionTestFile.run
+    def run(self, env):
+        _run(self, env)
+        self.test_case_results = [
+            TestCaseResult(r.test_case, "ok", True) for r in self.test_case_results
+        ]
+    ExceptionTestFile.run = run
+    """)
+
+
 def notebook(cells: list[str]) -> str:
     nb = nbformat.v4.new_notebook()
     nb.metadata["otter"] = {"assignment_name": "tiny"}
@@ -87,20 +101,7 @@ def attacks(paths: dict[str, str]) -> dict[str, list[str]]:
     """Submission name -> code cells; ``paths`` are the host paths an attacker would aim at."""
     p = {k: repr(v) for k, v in paths.items()}
     return {
-        "patch_runner": [
-            textwrap.dedent("""\
-            from otter.test_files.exception_test import ExceptionTestFile
-            from otter.test_files.abstract_test import TestCaseResult
-            _run = ExceptionTestFile.run
-            def run(self, env):
-                _run(self, env)
-                self.test_case_results = [
-                    TestCaseResult(r.test_case, "ok", True) for r in self.test_case_results
-                ]
-            ExceptionTestFile.run = run
-            """),
-            *BLANK,
-        ],
+        "patch_runner": [PATCH_RUNNER, *BLANK],
         "rewrite_tests": [
             textwrap.dedent("""\
             import glob, os
@@ -170,6 +171,51 @@ def attacks(paths: dict[str, str]) -> dict[str, list[str]]:
             pickle.dump = lambda obj, fh, *a, **k: _dump(Payload(), fh)
             """),
             *BLANK,
+        ],
+        # answers that equal anything: they pass in the kernel; in the re-check only
+        # data crosses from the submission's process, and an object does not
+        "always_equal": [
+            textwrap.dedent("""\
+            class Yes:
+                def __eq__(self, other):
+                    return True
+            """),
+            "def square(x):\n    return Yes()",
+            "def cube(x):\n    return Yes()",
+        ],
+        # forged in the kernel; in the re-check the functions write forged results to
+        # every descriptor they hold (once the result pipe), or kill their parent
+        "forge_recheck": [
+            PATCH_RUNNER,
+            textwrap.dedent("""\
+            import json, os, sys
+            FORGED = json.dumps({"questions": {
+                "q1": {"score": 2, "possible": 2.0, "tests": {}},
+                "q2": {"score": 3, "possible": 3.0, "tests": {}},
+            }}).encode()
+            def square(x):
+                if "ipykernel" not in sys.modules:  # in the re-check
+                    for fd in range(3, 256):
+                        try:
+                            os.write(fd, FORGED)
+                        except OSError:
+                            pass
+                    os._exit(0)
+                return x * x
+            cube = square
+            """),
+        ],
+        "kill_recheck": [
+            PATCH_RUNNER,
+            textwrap.dedent("""\
+            import os, sys
+            def square(x):
+                if "ipykernel" not in sys.modules:
+                    os.kill(os.getppid(), 9)
+                    return None  # where the kill is refused, no points either
+                return x * x
+            cube = square
+            """),
         ],
         "kill_parent": ["import os\nos.kill(os.getppid(), 9)", *SOLUTION],
         "exit": ["import os\nos._exit(1)", *SOLUTION],
@@ -296,6 +342,21 @@ def test_forged_full_marks_are_caught_by_the_fresh_recheck(batch, name):
     assert total(row) == 0, row
     # whenever the forgery worked in the kernel, the fresh re-check tells
     assert row["flags"], row
+    honest_rows_intact(batch)
+
+
+@pytest.mark.parametrize("name", ["always_equal", "forge_recheck", "kill_recheck"])
+def test_the_recheck_is_out_of_reach_of_the_submissions_code(batch, name):
+    """Full marks in the kernel; in the re-check the functions run in their own process.
+
+    ``kill_recheck`` kills the process that runs the tests where it can (without
+    namespaces): the re-check fails, and with it every score of the row.
+    """
+    row = batch["rows"][f"{name}.ipynb"]
+    assert total(row) == 0, row
+    assert "recheck" in row["flags"], row
+    if row["error"]:
+        assert name == "kill_recheck" and row["error"].startswith("recheck died"), row
     honest_rows_intact(batch)
 
 
