@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from dataclasses import fields
 from pathlib import Path
@@ -181,5 +182,38 @@ def test_an_interrupted_run_leaves_the_folder_as_it_was(tmp_path, signum):
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode != 0 and b"Traceback" not in err
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".workbench.lock"}
+    assert after == before
+
+
+def test_a_signal_lost_while_the_workers_fork_still_stops_the_run(tmp_path):
+    """A SIGTERM whose KeyboardInterrupt Python drops in an at-fork hook stops the run.
+
+    Python reports and ignores an exception raised in an at-fork hook, which is where
+    the handler runs when a signal arrives while a pool forks a worker. Here a hook of
+    the test's own raises SIGTERM right after the first fork, every time.
+    """
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "summary.json").write_text('{"earlier": true}')
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    code = textwrap.dedent(f"""
+        import os, signal, sys
+        fired = []
+        def hook():
+            if not fired:
+                fired.append(True)
+                signal.raise_signal(signal.SIGTERM)
+        os.register_at_fork(after_in_parent=hook)
+        from workbench.__main__ import main
+        argv = ["reproduce", "--out", {str(out)!r}, "--no-progress", "--jobs", "2"]
+        sys.exit(main(argv + ["--steps", "20"]))
+        """)
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert "Exception ignored" in proc.stderr, proc.stderr  # where the signal was lost
+    assert proc.returncode == 130, proc.stderr
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".workbench.lock"}
     assert after == before

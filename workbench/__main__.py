@@ -318,6 +318,7 @@ def reproduce(
             ]
         loops = {r: pool.submit(report.study_run, r, steps) for r in report.study_runs(sc)}
         result = report.assemble(sc, steps, report.collect(loops, progress))
+        _stop_if_signalled()
         summary = report.comparison(result)
         figures += [
             pool.submit(report.render_study_figure, name, run.staged(name), result, summary)
@@ -334,11 +335,29 @@ def reproduce(
             "files": file_entries(run.staged_files()),
         }
         report.write_summary(summary, stage)
+        _stop_if_signalled()
         return run.commit()
 
 
+#: the signals received during this run (see :func:`_terminate`)
+_SIGNALLED: list[int] = []
+
+
 def _terminate(signum, frame):
+    """Stop the run (SIGINT, SIGTERM): raise KeyboardInterrupt, and remember the signal.
+
+    Python drops an exception raised in an at-fork hook ("Exception ignored in ..."),
+    and that is where this handler runs when the signal arrives while a pool forks its
+    workers. So the run also checks :data:`_SIGNALLED` (:func:`_stop_if_signalled`)
+    after its loops and before it places its files.
+    """
+    _SIGNALLED.append(signum)
     raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _stop_if_signalled() -> None:
+    if _SIGNALLED:
+        raise KeyboardInterrupt(f"signal {_SIGNALLED[0]}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -351,7 +370,11 @@ def main(argv: list[str] | None = None) -> int:
         return sweep_cli.main(args)
 
     rep = _reproduce_parser(parser)
+    _SIGNALLED.clear()
     previous = signal.signal(signal.SIGTERM, _terminate)
+    catch_int = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    if catch_int:  # an ignored Ctrl-C (a job started with &) stays ignored
+        signal.signal(signal.SIGINT, _terminate)
     try:
         try:
             sc, steps, jobs = read_options(args)
@@ -403,6 +426,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if catch_int:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
     for path in written:
         print(path)
     return 0
