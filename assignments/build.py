@@ -6,16 +6,31 @@
    assignment's folder, where the master's ``files:`` list picks it up;
 2. writes the assignment's ``requirements.txt``: the workbench's runtime dependencies
    pinned to the versions of this Python environment (the one the tests pass in), and
-   the wheel at the path where Docker and Gradescope unpack the zip
-   (``/autograder/source/files/``);
+   the wheel at :data:`CONTAINER_WHEELS` (below);
 3. runs ``otter assign`` on the master, which writes ``DIST/student`` and
-   ``DIST/autograder`` and grades the solutions (it fails unless they score full marks).
+   ``DIST/autograder`` and grades the solutions (it fails unless they score full marks);
+4. puts the wheel into the autograder zip where both containers find it before they
+   create the grading environment (:func:`place_wheel`).
 
 The zip's ``environment.yml`` then holds otter-grader, the pins and the wheel, so
 ``otter grade`` (Docker) and Gradescope can build a grading image without this
 repository. The wheel and ``requirements.txt`` are build products (not committed).
 Students get the wheel and ``student-requirements.txt`` (the same pins, the wheel beside
 it) in their folder.
+
+**Where the wheel goes.** Both containers create the environment by running the zip's
+``setup.sh`` in ``/autograder/source``, but with different parts of the zip there:
+
+* Gradescope unpacks the whole zip into ``/autograder/source`` first;
+* otter's Docker image (``otter/grade/Dockerfile``) copies only ``setup.sh``,
+  ``environment.yml`` and ``requirements.*`` before it runs ``setup.sh``, and the zip's
+  ``files/`` after. Docker copies a folder that matches ``requirements.*`` by its
+  contents, not as a folder.
+
+So the zip holds the wheel twice, at ``requirements.wheels/`` (Gradescope's copy) and at
+``requirements.d/requirements.wheels/`` (Docker's), and in both containers it is at
+``/autograder/source/requirements.wheels/``. A path, not a name on an index: the name
+``workbench`` belongs to another project on PyPI.
 """
 
 from __future__ import annotations
@@ -28,12 +43,17 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 ASSIGNMENTS = ROOT / "assignments"
 KERNEL_SITE = ASSIGNMENTS / "kernel_site"
-CONTAINER_FILES = "/autograder/source/files"  # where otter's image puts the zip's files/
+#: the zip's folder of the wheel, as Gradescope unpacks it; Docker's copy is in DOCKER_WHEELS
+WHEELS = "requirements.wheels"
+DOCKER_WHEELS = f"requirements.d/{WHEELS}"
+#: where the wheel is in either container when ``setup.sh`` runs (see the docstring)
+CONTAINER_WHEELS = f"/autograder/source/{WHEELS}"
 
 #: assignment folder -> master notebook
 MASTERS = {"a_dmoc": "dmoc.ipynb", "b_modal": "modal.ipynb", "c_mpc": "mpc.ipynb"}
@@ -67,7 +87,7 @@ def write_requirements(folder: Path, wheel: Path) -> None:
     pins = "\n".join(pinned_dependencies())
     head = "# Written by assignments/build.py: the workbench and its pinned dependencies.\n"
     (folder / "requirements.txt").write_text(
-        f"{head}{pins}\n{CONTAINER_FILES}/{wheel.name}\n", encoding="utf-8"
+        f"{head}{pins}\n{CONTAINER_WHEELS}/{wheel.name}\n", encoding="utf-8"
     )
     (folder / "student-requirements.txt").write_text(
         f"{head}# In the assignment folder: pip install -r student-requirements.txt\n"
@@ -100,6 +120,26 @@ def build(folder: str, dist: Path, wheel: Path | None = None, run_tests: bool = 
     if not run_tests:
         cmd.append("--no-run-tests")
     subprocess.run(cmd, check=True, env=env)
+    for zip_path in (dist / "autograder").glob("*-autograder_*.zip"):
+        place_wheel(zip_path, wheel)
+
+
+def place_wheel(zip_path: Path, wheel: Path) -> None:
+    """Rewrite the autograder zip with the wheel at :data:`WHEELS` and :data:`DOCKER_WHEELS`.
+
+    The copy ``otter assign`` put into ``files/`` (from the master's ``files:`` list, which
+    ships the wheel to the students) is left out: no container installs from there. The
+    zip is replaced whole (written to a temporary name, then renamed).
+    """
+    data = wheel.read_bytes()
+    tmp = zip_path.with_name(f".{zip_path.name}.tmp")
+    with zipfile.ZipFile(zip_path) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            if info.filename != f"files/{wheel.name}":
+                dst.writestr(info, src.read(info))
+        for folder in (WHEELS, DOCKER_WHEELS):
+            dst.writestr(f"{folder}/{wheel.name}", data)
+    os.replace(tmp, zip_path)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,14 +9,19 @@ the solutions notebook and the *unmodified student version* (placeholders left i
 and asserts that the solutions score full marks, with the fresh re-check agreeing, and
 that every question of the student version scores 0: each test can fail. It also
 proves the autograder zip of A self-contained: its own requirements, installed into a
-fresh virtual environment outside the repository, grade the solutions to full marks.
+fresh virtual environment outside the repository from the files that otter's Docker
+image holds when it creates its environment, grade the solutions to full marks.
 """
 
 from __future__ import annotations
 
 import ast
+import glob
+import importlib.resources
 import json
 import os
+import shlex
+import shutil
 import subprocess
 import sys
 import warnings
@@ -114,16 +119,64 @@ def test_solutions_pass_and_placeholders_fail(folder, assigned, tmp_path_factory
     assert not row["flags"], f"the fresh re-check disagrees with otter: {row}"
 
 
+def container_source(zip_path: Path, root: Path, container: str) -> Path:
+    """What ``/autograder/source`` holds, under ``root``, when a container runs ``setup.sh``.
+
+    ``"gradescope"``: the whole zip, unpacked. ``"docker"``: what otter's own Dockerfile
+    (``otter/grade/Dockerfile``, read here from the installed otter) adds before its
+    ``RUN`` of ``setup.sh``, copied as Docker copies: a file into the destination folder,
+    a folder by its contents.
+    """
+    context = root / "context"
+    with zipfile.ZipFile(zip_path) as zf:
+        zf.extractall(context)
+    source = root / "autograder" / "source"
+    if container == "gradescope":
+        shutil.copytree(context, source)
+        return source
+    dockerfile = (importlib.resources.files("otter.grade") / "Dockerfile").read_text()
+    for line in dockerfile.replace("\\\n", " ").splitlines():
+        words = shlex.split(line, comments=True)
+        if words[:1] == ["RUN"] and "setup.sh" in line:
+            break
+        if words[:1] == ["ADD"]:
+            *sources, dest = words[1:]
+            target = root / dest.lstrip("/")
+            matches = [m for p in sources for m in sorted(glob.glob(str(context / p)))]
+            if not dest.endswith("/"):  # one file, to that name
+                (match,) = matches
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy(match, target)
+                continue
+            target.mkdir(parents=True, exist_ok=True)
+            for match in matches:
+                if os.path.isdir(match):
+                    shutil.copytree(match, target, dirs_exist_ok=True)
+                else:
+                    shutil.copy(match, target)
+    else:
+        raise AssertionError("otter's Dockerfile no longer runs setup.sh")
+    return source
+
+
 @pytest.mark.parametrize("folder", sorted(MASTERS))
-def test_the_zip_and_the_student_folder_carry_the_pinned_workbench(folder, assigned, wheel):
+def test_the_zip_and_the_student_folder_carry_the_pinned_workbench(
+    folder, assigned, wheel, tmp_path
+):
     student, _, zip_path = assigned(folder)
     with zipfile.ZipFile(zip_path) as zf:
         names = set(zf.namelist())
         env = yaml.safe_load(zf.read("environment.yml"))
-    assert f"files/{wheel.name}" in names and "files/scenario.toml" in names
+    assert "files/scenario.toml" in names
     assert "python=3.11" in env["dependencies"]
     (pip,) = [d["pip"] for d in env["dependencies"] if isinstance(d, dict)]
-    assert f"{build.CONTAINER_FILES}/{wheel.name}" in pip
+    wheel_path = f"{build.CONTAINER_WHEELS}/{wheel.name}"
+    assert wheel_path in pip
+    # both containers hold the wheel there when setup.sh creates the environment
+    for container in ("gradescope", "docker"):
+        source = container_source(zip_path, tmp_path / container, container)
+        found = source.parent.parent / wheel_path.lstrip("/")
+        assert found.read_bytes() == wheel.read_bytes(), container
     for pin in build.pinned_dependencies():
         assert pin in pip, f"{pin} is not pinned in the zip's environment.yml"
     assert any(p.startswith("otter-grader") for p in pip)
@@ -135,17 +188,17 @@ def test_the_autograder_zip_is_self_contained(assigned, tmp_path):
     """The zip's own requirements, in a fresh venv outside the repo, grade A to full marks.
 
     This is what ``otter grade`` (Docker) and Gradescope do with the zip: install its
-    ``environment.yml`` (here with pip into a venv, the files unpacked where the pins say
-    ``/autograder/source``) and run ``otter run``. No path of this checkout is reachable:
-    the venv has no access to the repository, and ``PYTHONPATH`` is unset.
+    ``environment.yml`` (here with pip into a venv, from the files that otter's Docker
+    image holds at that step, :func:`container_source`) and run ``otter run``. No path of
+    this checkout is reachable: the venv has no access to the repository, and
+    ``PYTHONPATH`` is unset.
     """
     _, solved, zip_path = assigned("a_dmoc")
-    source = tmp_path / "source"
-    with zipfile.ZipFile(zip_path) as zf:
-        zf.extractall(source)
-        env_yml = yaml.safe_load(zf.read("environment.yml"))
+    # the files otter's Docker image holds when it creates the environment, the fewest
+    source = container_source(zip_path, tmp_path / "image", "docker")
+    env_yml = yaml.safe_load((source / "environment.yml").read_text(encoding="utf-8"))
     (pip,) = [d["pip"] for d in env_yml["dependencies"] if isinstance(d, dict)]
-    pip = [p.replace(build.CONTAINER_FILES, str(source / "files")) for p in pip]
+    pip = [p.replace("/autograder/source", str(source)) for p in pip]
     venv = tmp_path / "venv"
     # PYTHONDONTWRITEBYTECODE would make every process of the fresh venv (otter run, its
     # kernel) compile each module it imports again: pyc files are written on first import.
