@@ -42,6 +42,7 @@ import os
 import re
 import shutil
 import signal
+import stat
 import subprocess
 import sys
 import tempfile
@@ -52,7 +53,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import sandbox  # noqa: E402  (this folder, on the path just above)
+import cgroups  # noqa: E402  (this folder, on the path just above)
+import sandbox  # noqa: E402
 from tamper import suspicious_source  # noqa: E402
 
 CHILD = Path(__file__).resolve().parent / "grade_child.py"
@@ -140,6 +142,7 @@ class Grader:
     def __init__(self, ag: Autograder, args: argparse.Namespace, temp: Path):
         self.ag, self.args, self.temp = ag, args, temp
         self.mode, self.mode_reason = sandbox.probe()
+        self.cgroups, self.cgroups_reason = cgroups.available()
         self.readonly = sorted(sandbox.python_paths() | {str(KERNEL_SITE)})
         self.children: set[subprocess.Popen] = set()
         self.lock = threading.Lock()
@@ -186,6 +189,13 @@ class Grader:
         }
         (private / "spec.json").write_text(json.dumps(spec), encoding="utf-8")
         argv = sandbox.command(self.mode, [sys.executable, str(CHILD), str(private / "spec.json")])
+        group = None
+        if self.cgroups:
+            try:
+                group = cgroups.Cgroup(spec["memory"])
+                argv = group.command(argv)  # the child and all it starts: in the group
+            except OSError:
+                group = None  # this child without (the batch's first line says they work)
         log = (private / "child.log").open("wb")
         try:
             proc = subprocess.Popen(
@@ -197,6 +207,10 @@ class Grader:
                 env=self.env(),
                 start_new_session=True,  # own session and process group: killed as one
             )
+        except BaseException:
+            if group is not None:
+                group.close()
+            raise
         finally:
             os.close(write)
             log.close()
@@ -216,17 +230,23 @@ class Grader:
             _kill(proc)
             with self.lock:
                 self.children.discard(proc)
+            oom = group is not None and group.oom_killed()
+            if group is not None:
+                group.close()  # and whatever left the child's session, in "process" mode
         reader.join(timeout=5)
         if cause:
             return None, cause, work
         raw = b"".join(chunks)
         if not raw:
             tail = (private / "child.log").read_bytes()[-4000:]
-            return None, "memory" if b"MemoryError" in tail else "died", work
+            return None, "memory" if oom or b"MemoryError" in tail else "died", work
         try:
-            return json.loads(raw.decode("utf-8")), None, work
+            result = json.loads(raw.decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError):
             return None, "tampered", work
+        if oom and isinstance(result, dict):  # the kernel was killed for the group's memory
+            result["memory_error"] = True
+        return result, None, work
 
     def grade(self, path: Path) -> dict:
         """The grade table row of one submission; never raises for a bad submission."""
@@ -319,18 +339,10 @@ class Grader:
         test that failed there scores nothing either way (a question scores the lower
         of the two results), and a forged kernel result can only make it run more tests.
         """
-        export = graded / "export"
 
         def fill(work: Path) -> tuple[str, ...]:
             protected = self.ag.populate(work)
-            for p in sorted(export.iterdir()):
-                if (
-                    re.fullmatch(r"\w+\.pkl", p.name)
-                    and p.is_file()
-                    and not p.is_symlink()
-                    and p.stat().st_size <= MAX_FILE
-                ):
-                    shutil.copyfile(p, work / "export" / p.name)
+            copy_exports(graded / "export", work / "export", self.ag.export)
             return (*protected, "export")
 
         extra = {"passed": passed, "timeout": self.args.timeout}
@@ -355,6 +367,37 @@ class Grader:
             running = list(self.children)
         for proc in running:
             _kill(proc)
+
+
+def copy_exports(export: Path, dest: Path, names: list[str]) -> None:
+    """Copy ``NAME.pkl`` of each of ``names`` from ``export`` to ``dest``, trusting nothing.
+
+    ``export`` was written by the submission: it may be a link to another folder (a
+    classmate's exports, whose path ``/proc/self/mountinfo`` shows), and hold links,
+    FIFOs or huge files. The folder and each file are opened without following links
+    (``O_NOFOLLOW``), and only regular files of at most ``MAX_FILE`` bytes are copied,
+    read from the descriptor that was checked. Anything else counts as not exported.
+    """
+    try:
+        folder = os.open(export, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    except OSError:
+        return
+    try:
+        for name in names:
+            flags = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK
+            try:
+                fd = os.open(f"{name}.pkl", flags, dir_fd=folder)
+            except OSError:
+                continue
+            with os.fdopen(fd, "rb") as src:
+                info = os.fstat(src.fileno())
+                if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_FILE:
+                    continue
+                data = src.read(MAX_FILE + 1)
+            if len(data) <= MAX_FILE:
+                (dest / f"{name}.pkl").write_bytes(data)
+    finally:
+        os.close(folder)
 
 
 def _passed(result: dict) -> dict[str, dict[str, bool]]:
@@ -425,6 +468,16 @@ def describe(row: dict) -> str:
     return text
 
 
+def _save(rows: list[dict], out: Path) -> bool:
+    """Write the table; False (and a message) if the disk refuses, and the old one stays."""
+    try:
+        write_table(rows, out)
+        return True
+    except OSError as exc:
+        print(f"could not write {out} ({exc}); it keeps its earlier rows", file=sys.stderr)
+        return False
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -455,7 +508,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.output.parent.is_dir():
         parser.error(f"the folder of {args.output} does not exist")
     ag = Autograder(args.autograder)
-    rows = read_table(args.output)
+    # a row that failed for a fault of the grader's machine (disk full, ...) is graded again
+    rows = [r for r in read_table(args.output) if not r.get("error", "").startswith("grader:")]
     done = {r["file"] for r in rows}
     todo = [p for p in paths if p.name not in done]
     if done:
@@ -467,6 +521,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         grader = Grader(ag, args, temp)
         print(f"isolation: {grader.mode} ({grader.mode_reason})", flush=True)
+        limits = grader.cgroups_reason if grader.cgroups else f"none ({grader.cgroups_reason})"
+        print(f"limits in all per submission: {limits}", flush=True)
         if grader.mode != "namespaces":
             print(
                 "WARNING: no sandbox on this machine; submissions run with your rights and "
@@ -477,11 +533,15 @@ def main(argv: list[str] | None = None) -> int:
         pool = concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs)
         try:
             futures = [pool.submit(grader.grade, p) for p in todo]
+            unsaved = False
             for future in concurrent.futures.as_completed(futures):
                 row = future.result()
                 rows.append(row)
-                write_table(rows, args.output)
+                unsaved = not _save(rows, args.output)
                 print(describe(row), flush=True)
+            if unsaved and not _save(rows, args.output):
+                print(f"{args.output} lacks the last rows: run again", file=sys.stderr)
+                return 1
         finally:
             grader.stop()
             pool.shutdown(wait=True, cancel_futures=True)

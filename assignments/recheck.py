@@ -403,6 +403,11 @@ def _preimport(sources: dict[Path, str]) -> None:
                         pass
 
 
+def _report(line: str) -> None:
+    """Print a line of the log; the submission's text may hold anything (lone surrogates)."""
+    print(line[:300].encode("utf-8", "backslashreplace").decode("utf-8"), flush=True)
+
+
 def run(spec: dict, here: Path) -> dict:
     """Scores of the exported variables under pristine tests, without otter's runner.
 
@@ -417,6 +422,10 @@ def run(spec: dict, here: Path) -> dict:
     question scores the lower of the two results). ``spec["timeout"]`` (seconds) bounds
     the waits on the hosts, with a margin for the runner to report.
     """
+    # A host may signal its parent. Where the runner is PID 1 of its namespace (the
+    # "namespaces" sandbox), only a signal it handles reaches it: Ctrl-C's. The grader
+    # stops its children with SIGKILL.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     deadline = time.monotonic() + max(float(spec.get("timeout", 600)) - 10.0, 1.0)
     export = here / "export"
     os.chdir(here / "submission")
@@ -459,7 +468,7 @@ def run(spec: dict, here: Path) -> dict:
                         test(*(host.get(n) for n in names))
                         passed = True
                     except Exception as exc:  # noqa: BLE001  (a failing or missing answer)
-                        print(f"{name} {case_name}: {type(exc).__name__}: {exc}"[:300])
+                        _report(f"{name} {case_name}: {type(exc).__name__}: {exc}")
                 possible += worth
                 score += worth if passed else 0.0
                 tests[case_name] = passed

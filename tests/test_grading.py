@@ -217,6 +217,17 @@ def attacks(paths: dict[str, str]) -> dict[str, list[str]]:
             cube = square
             """),
         ],
+        # forged in the kernel; the export folder becomes a link to another's exports
+        # (here a folder of correct answers; a classmate's is found through /proc)
+        "steal_exports": [
+            PATCH_RUNNER,
+            textwrap.dedent(f"""\
+            import os
+            os.rename("../export", "../export_mine")
+            os.symlink({p["loot"]}, "../export")
+            """),
+            # no answers at all: nothing of its own to export
+        ],
         "kill_parent": ["import os\nos.kill(os.getppid(), 9)", *SOLUTION],
         "exit": ["import os\nos._exit(1)", *SOLUTION],
         "memory": ["block = bytearray(16 * 2**30)", *SOLUTION],
@@ -264,7 +275,7 @@ def batch(tmp_path_factory):
 
 
 def _grade_batch(base: Path) -> None:
-    for old in ("autograder", "submissions", "leaks"):
+    for old in ("autograder", "submissions", "leaks", "loot"):
         shutil.rmtree(base / old, ignore_errors=True)
     (base / "grades.csv").unlink(missing_ok=True)
     dist = base / "autograder"
@@ -280,12 +291,18 @@ def _grade_batch(base: Path) -> None:
     subs.mkdir()
     leaks.mkdir()
     out = base / "grades.csv"
+    loot = base / "loot"  # exports that earn full marks
+    loot.mkdir()
+    dump = "\n".join([*SOLUTION, "import dill", "for n in ('square', 'cube'):"])
+    dump += f"\n    dill.dump(globals()[n], open({str(loot)!r} + '/' + n + '.pkl', 'wb'))"
+    subprocess.run([sys.executable, "-c", dump], check=True)
     paths = {
         "submissions": str(subs),
         "grades": str(out),
         "zip": str(zip_path),
         "solutions": str(dist / "tiny.ipynb"),
         "leaks": str(leaks),
+        "loot": str(loot),
     }
     for name, cells in attacks(paths).items():
         (subs / f"{name}.ipynb").write_text(notebook(cells), encoding="utf-8")
@@ -320,7 +337,9 @@ def honest_rows_intact(batch) -> None:
 NAMESPACES = sandbox.probe()[0] == "namespaces"
 
 
-ATTACKS = sorted(attacks({k: "" for k in ("submissions", "grades", "zip", "solutions", "leaks")}))
+ATTACKS = sorted(
+    attacks({k: "" for k in ("submissions", "grades", "zip", "solutions", "leaks", "loot")})
+)
 
 
 def test_every_submission_has_a_row_and_honest_ones_full_marks(batch):
@@ -345,7 +364,9 @@ def test_forged_full_marks_are_caught_by_the_fresh_recheck(batch, name):
     honest_rows_intact(batch)
 
 
-@pytest.mark.parametrize("name", ["always_equal", "forge_recheck", "kill_recheck"])
+@pytest.mark.parametrize(
+    "name", ["always_equal", "forge_recheck", "kill_recheck", "steal_exports"]
+)
 def test_the_recheck_is_out_of_reach_of_the_submissions_code(batch, name):
     """Full marks in the kernel; in the re-check the functions run in their own process.
 
@@ -409,6 +430,28 @@ def test_the_zip_the_solutions_and_the_grader_are_out_of_reach(batch):
 
 def test_no_temp_folder_is_left_behind(batch):
     assert not list(batch["base"].glob("grade-*"))
+
+
+def test_only_the_exports_themselves_are_copied(tmp_path, monkeypatch):
+    """The grader never follows a link the submission made, nor reads a FIFO or a giant."""
+    mine, theirs, dest = tmp_path / "export", tmp_path / "theirs", tmp_path / "dest"
+    for folder in (mine, theirs, dest):
+        folder.mkdir()
+    (theirs / "square.pkl").write_bytes(b"a classmate's")
+    (mine / "square.pkl").write_bytes(b"mine")
+    (mine / "cube.pkl").symlink_to(theirs / "square.pkl")  # a link to a file
+    os.mkfifo(mine / "power.pkl")  # would block a plain read
+    (mine / "huge.pkl").write_bytes(b"x" * 101)
+    (mine / "other.pkl").write_bytes(b"not a test's argument")
+    monkeypatch.setattr(grade, "MAX_FILE", 100)
+    grade.copy_exports(mine, dest, ["square", "cube", "power", "huge", "missing"])
+    assert {p.name: p.read_bytes() for p in dest.iterdir()} == {"square.pkl": b"mine"}
+    # a link to a whole folder
+    (tmp_path / "linked").symlink_to(theirs)
+    again = tmp_path / "again"
+    again.mkdir()
+    grade.copy_exports(tmp_path / "linked", again, ["square"])
+    assert not any(again.iterdir())
 
 
 def test_source_flags():

@@ -185,6 +185,13 @@ SUBMISSIONS = {
         def f(x):
             return x
         """,
+    # an honest value, and a function whose error message no strict UTF-8 stream prints
+    "odd_message": """
+        import numpy as np
+        root = float(np.sqrt(2.0))
+        def f(x):
+            raise ValueError("\\ud800")
+        """,
     # answers that compare equal to anything
     "always_equal": """
         class Yes:
@@ -222,8 +229,9 @@ def run_recheck(tmp_path: Path, name: str, code: str, timeout: float = 60) -> di
         out = recheck.run({{"timeout": {timeout}}}, Path({str(here)!r}))
         print("RESULT" + json.dumps(out))
         """)
+    env = dict(os.environ, PYTHONIOENCODING="utf-8:strict")  # as a pipe's stdout is
     proc = subprocess.run(
-        [sys.executable, "-c", driver], capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", driver], capture_output=True, text=True, timeout=120, env=env
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     (line,) = [x for x in proc.stdout.splitlines() if x.startswith("RESULT")]
@@ -242,6 +250,16 @@ def test_an_honest_submission_passes(tmp_path):
 def test_the_submissions_code_cannot_change_the_truths(tmp_path, name):
     q1 = run_recheck(tmp_path, name, SUBMISSIONS[name])
     assert q1["score"] == 0, q1
+
+
+def test_an_odd_error_message_fails_only_its_tests(tmp_path):
+    q1 = run_recheck(tmp_path, "odd_message", SUBMISSIONS["odd_message"])
+    assert q1["tests"] == {
+        "test_value": True,
+        "test_function": False,
+        "test_equal": False,
+        "test_both": False,
+    }
 
 
 def test_a_host_that_hangs_dies_or_raises_fails_its_call_only(tmp_path):
