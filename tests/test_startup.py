@@ -54,9 +54,10 @@ def test_the_command_line_defers_scipy_stats_and_every_name_still_works():
         """
         import math, sys
         import workbench.__main__  # imports CVXPY with scipy.stats deferred
-        atom = sys.modules["cvxpy.atoms.quantum_rel_entr"]  # the module, not the atom
         print("deferred", "scipy.stats._stats_py" not in sys.modules)
-        assert math.isclose(atom.entropy([0.5, 0.5]), math.log(2), rel_tol=1e-15)
+        atom = sys.modules["cvxpy.atoms.quantum_rel_entr"]  # the module, not the atom
+        if hasattr(atom, "entropy"):  # CVXPY up to 1.9.3 imports it from scipy.stats
+            assert math.isclose(atom.entropy([0.5, 0.5]), math.log(2), rel_tol=1e-15)
         from scipy.stats import norm
         assert norm.cdf(0.0) == 0.5
         import scipy.stats

@@ -1,12 +1,13 @@
 """Start-up of the command line's process: leave out an import no run uses.
 
-``import cvxpy`` imports :mod:`scipy.stats`, only for ``scipy.stats.entropy`` in one atom
-(``quantum_rel_entr``) that the workbench never builds. On this project's machine that
-import costs over a second of the main job's few. :func:`defer_scipy_stats` puts a
-stand-in in its place until a name of it is used; then the real module is imported and
-answers, so every name still imports and works. Only ``python -m workbench`` calls it,
-for its own process (and the workers it forks): the library never changes the imports
-of a user's process.
+``import cvxpy`` (up to CVXPY 1.9.3; 1.9.4 no longer does) imports :mod:`scipy.stats`,
+only for ``scipy.stats.entropy`` in one atom (``quantum_rel_entr``) that the workbench
+never builds. On this project's machine that import costs over a second of the main
+job's few. :func:`defer_scipy_stats` puts a stand-in in its place until a name of it is
+used; then the real module is imported and answers, so every name still imports and
+works (with a CVXPY that does not import it, the stand-in is never touched). Only
+``python -m workbench`` calls it, for its own process (and the workers it forks): the
+library never changes the imports of a user's process.
 """
 
 from __future__ import annotations
