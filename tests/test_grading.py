@@ -598,3 +598,43 @@ def test_the_recheck_runs_only_what_passed_in_the_kernel(tmp_path):
     assert q1["score"] == 2 and q1["possible"] == 3
     ran = sorted(p.name for p in (here / "submission").glob("ran_*"))
     assert ran == ["ran_three", "ran_two"]
+
+
+def test_a_recheck_that_fails_leaves_no_score(tmp_path):
+    """Forged full marks in the kernel, then a re-check that dies: the row scores 0.
+
+    Without namespaces a submission's function can kill the re-check's runner (its
+    parent); the kernel's scores are then unconfirmed, and none of them count.
+    """
+
+    class Fake:
+        points = {"q1": 2.0, "q2": 3.0}
+        assignment = "tiny"
+
+    g = grade.Grader.__new__(grade.Grader)
+    g.ag, g.mode = Fake(), "process"
+    g.args = type("Args", (), {"no_recheck": False, "timeout": 600})()
+    forged = {
+        "questions": {
+            "q1": {"score": 2, "possible": 2.0, "tests": {"q1 - 1": True}},
+            "q2": {"score": 3, "possible": 3.0, "tests": {"q2 - 1": True}},
+        }
+    }
+    answers = {"grade": (forged, None), "recheck": (None, "died")}
+
+    def run_child(task, fill, extra):
+        work = tmp_path / task / "work"
+        work.mkdir(parents=True)
+        return (*answers[task], work)
+
+    g.run_child = run_child
+    g.ag.populate = lambda work: ()
+    nb = tmp_path / "mallory.ipynb"
+    nb.write_text(notebook(SOLUTION), encoding="utf-8")
+    row = g._grade(nb)
+    assert row["total"] == 0 and row["q1"] == row["q2"] == 0, row
+    assert row["error"] == "recheck died" and "recheck failed (died)" in row["flags"], row
+    # and a re-check that agrees keeps the kernel's scores
+    answers["recheck"] = (json.loads(json.dumps(forged)), None)
+    row = g._grade(nb)
+    assert row["total"] == 5 and not row["error"] and not row["flags"], row
