@@ -193,9 +193,10 @@ class Grader:
         if self.cgroups:
             try:
                 group = cgroups.Cgroup(spec["memory"])
-                argv = group.command(argv)  # the child and all it starts: in the group
             except OSError:
-                group = None  # this child without (the batch's first line says they work)
+                pass  # this child without (the batch's first line says they work)
+            else:
+                argv = group.command(argv)  # the child and all it starts: in the group
         log = (private / "child.log").open("wb")
         try:
             proc = subprocess.Popen(
@@ -282,20 +283,18 @@ class Grader:
             )
         finally:
             shutil.rmtree(work.parent, ignore_errors=True)
-        if not self.args.no_recheck:
-            if re_scores is None:
-                # The re-check runs only trusted code and survives whatever the
-                # submission's functions do in their own process; when it still fails,
-                # nothing confirms the kernel's scores, so none of them count.
-                flags.append(f"recheck failed ({re_cause})")
-                row["flags"] = "; ".join(flags)
-                return self._failed(row, f"recheck {re_cause}")
-            else:
-                for q in scores:
-                    if not math.isclose(scores[q], re_scores[q], abs_tol=1e-9):
-                        got, fresh = scores[q], re_scores[q]
-                        flags.append(f"recheck {q}: {got:g} in kernel, {fresh:g} fresh")
-                        scores[q] = min(scores[q], re_scores[q])
+        if not self.args.no_recheck and re_scores is None:
+            # The re-check runs only trusted code and survives whatever the submission's
+            # functions do in their own process; when it still fails, nothing confirms
+            # the kernel's scores, so none of them count.
+            flags.append(f"recheck failed ({re_cause})")
+            row["flags"] = "; ".join(flags)
+            return self._failed(row, f"recheck {re_cause}")
+        for q in re_scores or ():
+            if not math.isclose(scores[q], re_scores[q], abs_tol=1e-9):
+                got, fresh = scores[q], re_scores[q]
+                flags.append(f"recheck {q}: {got:g} in kernel, {fresh:g} fresh")
+                scores[q] = min(got, fresh)
         row.update({q: scores[q] for q in sorted(scores)})
         row["total"] = sum(scores.values())
         row["possible"] = sum(self.ag.points.values())

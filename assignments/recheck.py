@@ -78,7 +78,7 @@ def encode(obj, depth: int = 0):
         return _encode_array(obj)
     if isinstance(obj, bool):
         return {"T": "bool", "v": bool(obj)}
-    if isinstance(obj, int) and not isinstance(obj, bool):
+    if isinstance(obj, int):  # bool is taken above
         return {"T": "int", "v": str(int(obj))}
     if isinstance(obj, float):
         return {"T": "float", "v": float(obj).hex()}
