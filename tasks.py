@@ -45,13 +45,13 @@ RUN_TIME = {
 }
 
 #: nbconvert config written into the environment, so that the README's
-#: ``jupyter nbconvert --to html`` makes pages that work offline (workbench/_html.py).
+#: ``jupyter nbconvert --to html`` makes pages that work offline (workbench/site/html.py).
 NBCONVERT_CONFIG = VENV / "etc" / "jupyter" / "jupyter_nbconvert_config.py"
 NBCONVERT_CONFIG_TEXT = """\
 # Written by the workbench's tasks.py: HTML exports made in this environment work
-# offline (slider panels as images, MathJax bundled). See workbench/_html.py.
+# offline (slider panels as images, MathJax bundled). See workbench/site/html.py.
 try:
-    from workbench._html import configure
+    from workbench.site.html import configure
 except ImportError:  # workbench or its notebooks extra is missing: plain nbconvert
     pass
 else:

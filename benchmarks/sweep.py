@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 import workbench as wb  # noqa: E402
-from workbench.sweep import local_client  # noqa: E402
+from workbench.sweeps.runner import local_client  # noqa: E402
 
 GRID = {
     "transfer_weight": [1e-6, 1e-5, 1e-4, 1e-3],
@@ -44,7 +44,7 @@ def _rss() -> int:
 
 
 def _warm() -> bool:
-    import workbench.sweep_worker  # noqa: F401  (the import is what takes time)
+    import workbench.sweeps.worker  # noqa: F401  (the import is what takes time)
 
     return True
 

@@ -89,7 +89,7 @@ def executed(path: Path, tmp_path_factory: pytest.TempPathFactory):
     seconds : float
         Wall time of the one execution (shared by everyone who asked).
     """
-    from workbench.site import execute_notebook
+    from workbench.site.build import execute_notebook
 
     path = Path(path).resolve()
     if path not in _MEMORY and path == readme_notebook():

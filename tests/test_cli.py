@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 
 import workbench as wb
-from workbench.__main__ import build_parser, main, normalize_argv, scenario_from_args
-from workbench.outputs import RunFolder
-from workbench.scenario import Scenario
+from workbench.cli.main import build_parser, main, normalize_argv, scenario_from_args
+from workbench.core.outputs import RunFolder
+from workbench.scenario.definition import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -205,7 +205,7 @@ def test_a_signal_lost_while_the_workers_fork_still_stops_the_run(tmp_path):
                 fired.append(True)
                 signal.raise_signal(signal.SIGTERM)
         os.register_at_fork(after_in_parent=hook)
-        from workbench.__main__ import main
+        from workbench.cli.main import main
         argv = ["reproduce", "--out", {str(out)!r}, "--no-progress", "--jobs", "2"]
         sys.exit(main(argv + ["--steps", "20"]))
         """)

@@ -17,7 +17,7 @@ import scipy.linalg
 from matplotlib.figure import Figure
 
 import workbench as wb
-from workbench.dmoc import energy, integrate
+from workbench.dmoc.integrator import energy, integrate
 from workbench.plots.dmoc import plot_energy, plot_transfer
 from workbench.reference.arm import (
     euler,

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import workbench as wb
-from workbench.dmoc import integrate
+from workbench.dmoc.integrator import integrate
 
 ARM = wb.Arm.scaled()
 GOOD = dict(arm=ARM, start=0.1, end=0.3, steps=25, dt=0.016)

@@ -18,13 +18,9 @@ from scipy.integrate import quad
 from scipy.linalg import expm
 
 import workbench as wb
-from workbench.galerkin import (
-    ModalModel,
-    ReactionDiffusion,
-    dynamics_constraints,
-    modal_model,
-    zoh_factor,
-)
+from workbench.modal.dynamics import dynamics_constraints
+from workbench.modal.galerkin import ModalModel, modal_model, zoh_factor
+from workbench.modal.pde import ReactionDiffusion
 
 KAPPA, ETA, DT = 0.15, 1.6631, 0.016
 CASES = [("neumann", 1.0), ("dirichlet", 1.0), ("neumann", 2.5), ("dirichlet", 0.7)]

@@ -17,9 +17,12 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from workbench.errors import InfeasibleError, SolveError
-from workbench.galerkin import ReactionDiffusion, modal_model
-from workbench.mmpc import MMPCSolution, build_mmpc, terminal_weights
+from workbench.core.errors import InfeasibleError, SolveError
+from workbench.modal.galerkin import modal_model
+from workbench.modal.pde import ReactionDiffusion
+from workbench.mpc.build import build_mmpc
+from workbench.mpc.solution import MMPCSolution
+from workbench.mpc.sparse import terminal_weights
 from workbench.reference.mpc import batch_lq_mpc, open_loop_tail
 
 N, Q, R = 50, 100.0, 0.01
@@ -421,7 +424,7 @@ def test_quadratic_slack_penalty_alone_is_not_exact(model, x_sin):
 def test_direct_path_checks_the_solvers_answer(model, x_sin):
     """The fast path accepts a point only with a KKT certificate: the optimum passes; a
     feasible but suboptimal point, and a point pushed past an input bound, are refused."""
-    from workbench.mmpc_fast import certify
+    from workbench.mpc.fast import certify
 
     mpc = paper_mpc(model, formulation="condensed")
     x0 = 0.5 * x_sin

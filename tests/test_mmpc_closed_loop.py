@@ -23,10 +23,11 @@ import math
 import numpy as np
 import pytest
 
-from workbench import closed_loop
 from workbench import plant as plant_module
-from workbench.galerkin import ReactionDiffusion, modal_model
-from workbench.mmpc import build_mmpc
+from workbench.loop import run as closed_loop
+from workbench.modal.galerkin import modal_model
+from workbench.modal.pde import ReactionDiffusion
+from workbench.mpc.build import build_mmpc
 from workbench.reference.mpc import batch_lq_gain, prediction_matrices
 
 DT, N, STEPS, POSITION, ZETA_C = 0.016, 50, 250, 0.1, 0.41

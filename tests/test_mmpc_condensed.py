@@ -14,9 +14,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 import workbench as wb
-from workbench import condensed
-from workbench.condensed import riccati
-from workbench.mmpc_condensed import path_data
+from workbench.mpc import condensing as condensed
+from workbench.mpc.condensed import path_data
+from workbench.mpc.condensing import riccati
 
 N = 12
 SHAPES = {

@@ -197,7 +197,7 @@ def test_lower_bound_just_above_zero_holds(paper, path):
 def test_daqp_errors_go_to_the_certified_solve(paper, monkeypatch):
     """A DAQP exit other than optimal/infeasible (here cycling, -2) is not a status to
     report: the certified solve decides, and is counted."""
-    from workbench import mmpc_fast
+    from workbench.mpc import fast as mmpc_fast
 
     model, x0 = paper
     mpc = wb.build_mmpc(model, 50, Q, R, (-9, 9), (-1, 2), ZETA_C, formulation="condensed")
@@ -219,8 +219,9 @@ def test_daqp_errors_go_to_the_certified_solve(paper, monkeypatch):
 
 
 def test_an_uncertified_answer_is_replaced_and_counted_in_the_history(paper, monkeypatch):
-    from workbench import closed_loop, mmpc_problem
-    from workbench.mmpc_fast import Certificate
+    from workbench.loop import run as closed_loop
+    from workbench.mpc import problem as mmpc_problem
+    from workbench.mpc.fast import Certificate
 
     model, _ = paper
     mpc = wb.build_mmpc(model, 50, Q, R, (-9, 9), (-1, 2), ZETA_C, formulation="condensed")

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from workbench.errors import InfeasibleError
-from workbench.galerkin import ReactionDiffusion, modal_model
-from workbench.mmpc import build_mmpc
+from workbench.core.errors import InfeasibleError
+from workbench.modal.galerkin import modal_model
+from workbench.modal.pde import ReactionDiffusion
+from workbench.mpc.build import build_mmpc
 from workbench.plots.mmpc import plot_history, plot_plan
 
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from workbench.condensed import MEMORY_BUDGET_BYTES, condensed_bytes
-from workbench.policy import simulate
+from workbench.mpc.condensing import MEMORY_BUDGET_BYTES, condensed_bytes
+from workbench.policy.switching import simulate
 
 
 @pytest.fixture(scope="module")

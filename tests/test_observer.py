@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from workbench.observer import (
+from workbench.loop.observer import (
     DEFAULT_PROCESS_NOISE,
     build_observer,
     gramian,

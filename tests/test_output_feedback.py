@@ -11,10 +11,10 @@ from scipy.stats import chi2
 from test_observer import riccati_by_iteration  # tests/ is on sys.path under pytest
 
 import workbench as wb
-from workbench.output_feedback import DisturbedModalPlant, innovations, spillover_study
-from workbench.policy import Study
+from workbench.loop.output_feedback import DisturbedModalPlant, innovations, spillover_study
+from workbench.policy.switching import Study
 from workbench.reference.mpc import batch_lq_gain
-from workbench.scenario import load_scenario
+from workbench.scenario.definition import load_scenario
 
 SENSORS = (0.2, 0.45, 0.8)
 
@@ -151,7 +151,7 @@ def test_scenario_refuses_bad_output_feedback_fields(field, value):
 
 
 def test_scenario_fields_round_trip_through_toml_and_the_cli(tmp_path):
-    from workbench.__main__ import build_parser, scenario_from_args
+    from workbench.cli.main import build_parser, scenario_from_args
 
     sc = _scenario(noise_seed=5, backoff=2.0, initial_estimate="exact")
     assert load_scenario(sc.save(tmp_path / "of.toml")) == sc
@@ -166,7 +166,8 @@ def test_scenario_fields_round_trip_through_toml_and_the_cli(tmp_path):
 
 
 def test_study_summary_compares_output_feedback_with_full_state():
-    from workbench.report import _markdown, comparison, run_study
+    from workbench.report.results import comparison, run_study
+    from workbench.report.summary_text import markdown as _markdown
 
     sc = _scenario(positions=(0.1, 0.5), backoff=3.0, horizon=50)
     result = run_study(sc, steps=30)
@@ -187,7 +188,7 @@ def test_study_summary_compares_output_feedback_with_full_state():
 
 
 def test_output_feedback_panel_reruns_and_refuses_a_blind_sensor_set():
-    from workbench.panels_observer import output_feedback_panel
+    from workbench.panels.observer import output_feedback_panel
 
     panel = output_feedback_panel(_scenario(), steps=10)
     assert panel.error is None and len(panel.figures) == 2

@@ -11,8 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pytest  # noqa: E402
 
-from workbench import outputs  # noqa: E402
-from workbench.outputs import (  # noqa: E402
+from workbench.core import outputs  # noqa: E402
+from workbench.core.outputs import (  # noqa: E402
     INCOMPLETE_NAME,
     OutputError,
     RunFolder,

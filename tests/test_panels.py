@@ -19,7 +19,7 @@ import pytest
 import workbench as wb
 from workbench import panels
 from workbench.reference.arm import min_energy_cost
-from workbench.report import run_study
+from workbench.report.results import run_study
 
 
 def rel(a: float, b: float) -> float:
@@ -41,7 +41,9 @@ def numbers_only(monkeypatch):
     study panel's five figures in 05, the closed-loop panel in 04: ``test_notebooks.py``)
     and Chromium (``test_browser.py``, ``test_site.py``).
     """
-    monkeypatch.setattr(panels, "figure_png", lambda fig, dpi=panels.DPI: ONE_PIXEL_PNG)
+    monkeypatch.setattr(
+        "workbench.panels.panel.figure_png", lambda fig, dpi=panels.DPI: ONE_PIXEL_PNG
+    )
 
 
 def _one_pixel_png() -> bytes:

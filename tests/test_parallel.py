@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from workbench.__main__ import main
-from workbench.parallel import WorkerPool, can_fork, inherited
-from workbench.report import run_study
+from workbench.cli.main import main
+from workbench.core.parallel import WorkerPool, can_fork, inherited
+from workbench.report.results import run_study
 
 needs_fork = pytest.mark.skipif(not can_fork(), reason="worker processes need fork")
 
@@ -77,7 +77,7 @@ def test_the_dmoc_figures_rendered_in_the_background_are_the_ones_rendered_here(
 
 @needs_fork
 def test_a_transfer_table_solved_in_the_background_is_the_one_solved_here():
-    from workbench.policy import Study, transfer_table
+    from workbench.policy.switching import Study, transfer_table
 
     sc = wb.paper_scenario()
     with WorkerPool(1, background=True) as pool:

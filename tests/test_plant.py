@@ -19,14 +19,11 @@ from matplotlib.figure import Figure
 from scipy.integrate import quad
 from scipy.linalg import expm
 
-from workbench.galerkin import ReactionDiffusion, modal_model
-from workbench.plant import (
-    FiniteElementPlant,
-    ModalPlant,
-    PlantRun,
-    open_loop_study,
-    sweep_inputs,
-)
+from workbench.modal.galerkin import modal_model
+from workbench.modal.pde import ReactionDiffusion
+from workbench.plant.convergence import open_loop_study, sweep_inputs
+from workbench.plant.interface import PlantRun
+from workbench.plant.plants import FiniteElementPlant, ModalPlant
 from workbench.plots.galerkin import plot_convergence, plot_spectrum
 
 KAPPA, ETA, DT = 0.15, 1.6631, 0.016

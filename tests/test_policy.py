@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from workbench.policy import Study, simulate, transfer_table
+from workbench.policy.switching import Study, simulate, transfer_table
 from workbench.reference.arm import min_energy_cost
 from workbench.reference.mpc import batch_lq_gain
 
@@ -175,7 +175,7 @@ def test_bad_policy_and_position():
 
 @pytest.fixture(scope="module")
 def study_summary():
-    from workbench.report import comparison, run_study
+    from workbench.report.results import comparison, run_study
 
     result = run_study(wb.paper_scenario(), STEPS)
     return result, comparison(result)

@@ -10,8 +10,8 @@ import pytest
 
 import workbench as wb
 from workbench import report
-from workbench.__main__ import main
-from workbench.outputs import INCOMPLETE_NAME, sha256
+from workbench.cli.main import main
+from workbench.core.outputs import INCOMPLETE_NAME, sha256
 
 
 def _summary(fair, runs, predictions=(), nodes=(), n_modes=15, start=0.1):
@@ -206,8 +206,8 @@ def test_a_run_that_never_moves_is_the_fixed_run():
 
 
 def test_help_says_where_each_default_comes_from():
-    from workbench.__main__ import build_parser
-    from workbench.scenario import FIELD_HELP
+    from workbench.cli.main import build_parser
+    from workbench.scenario.help import FIELD_HELP
 
     for name, text in FIELD_HELP.items():
         assert "paper's" in text or "workbench's" in text, name

@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import workbench as wb
-from workbench.scenario import Scenario, load_scenario, scenario_from_dict
+from workbench.scenario.definition import Scenario, load_scenario, scenario_from_dict
 
 
 def test_paper_numbers():
@@ -104,6 +104,6 @@ def test_any_distinct_positions_in_the_domain_are_accepted(ps):
 
 
 def test_every_field_has_command_line_help():
-    from workbench.scenario import FIELD_HELP
+    from workbench.scenario.help import FIELD_HELP
 
     assert set(FIELD_HELP) == {f.name for f in dataclasses.fields(Scenario)}

@@ -26,7 +26,7 @@ pytest.importorskip("nbconvert")
 import offline_browser  # noqa: E402
 from executed_notebooks import executed  # noqa: E402
 
-from workbench.site import build_site  # noqa: E402
+from workbench.site.build import build_site  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))

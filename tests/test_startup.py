@@ -26,10 +26,10 @@ def test_import_workbench_imports_nothing_heavy_and_every_name_resolves():
         import importlib, sys
         import workbench as wb
         print("heavy", [m for m in ("cvxpy", "scipy", "matplotlib") if m in sys.modules])
-        # the submodule workbench.sweep first: wb.sweep must stay the function
-        import workbench.sweep_cli
+        # no submodule is named sweep: wb.sweep is the function, whatever is imported first
+        import workbench.cli.sweep
         from workbench import sweep
-        from workbench.sweep import sweep as the_function
+        from workbench.sweeps import sweep as the_function
         assert wb.sweep is sweep is the_function, wb.sweep
         for name in wb.__all__:
             module = importlib.import_module("workbench." + wb._EXPORTS[name])
@@ -73,7 +73,7 @@ def test_the_command_line_defers_scipy_stats_and_every_name_still_works():
 def test_deferring_is_a_no_op_once_scipy_stats_is_imported():
     import scipy.stats
 
-    from workbench._startup import defer_scipy_stats
+    from workbench.cli.startup import defer_scipy_stats
 
     assert defer_scipy_stats() is False
     assert sys.modules["scipy.stats"] is scipy.stats
@@ -81,12 +81,13 @@ def test_deferring_is_a_no_op_once_scipy_stats_is_imported():
 
 def test_the_package_pickles_by_name_and_a_notebook_function_with_it():
     """otter and the grader pickle a notebook's functions with their globals (dill)."""
-    import pickle
+    import types
 
     import workbench as wb
 
-    assert pickle.loads(pickle.dumps(wb)) is wb
+    assert type(wb) is types.ModuleType  # a plain module: dill pickles it by name
     dill = pytest.importorskip("dill")
+    assert dill.loads(dill.dumps(wb)) is wb
 
     def scenario_modes():
         return wb.paper_scenario().n_modes

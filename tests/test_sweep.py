@@ -24,12 +24,12 @@ import pandas as pd
 import pytest
 
 import workbench as wb
-from workbench import sweep_worker
-from workbench.__main__ import main
-from workbench.policy import Study
+from workbench.cli.main import main
+from workbench.policy.switching import Study
+from workbench.sweeps import worker as sweep_worker
 
 # ``wb.sweep`` is the function; the module of the same name:
-sweep_mod = importlib.import_module("workbench.sweep")
+sweep_mod = importlib.import_module("workbench.sweeps.runner")
 ROOT = Path(__file__).resolve().parents[1]
 STEPS = 12
 NUMBERS = ["cost", "max_abs_input", "worst_violation", "final_l2_norm", "moves", "mpc_solves"]
@@ -269,7 +269,7 @@ def test_cli_grid_values():
 
 
 def sweep_cli():
-    from workbench import sweep_cli as module
+    from workbench.cli import sweep as module
 
     return module
 

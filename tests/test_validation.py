@@ -17,8 +17,8 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import workbench as wb
-from workbench import _validate as check
-from workbench.errors import ArgumentTypeError
+from workbench.core import validate as check
+from workbench.core.errors import ArgumentTypeError
 
 PDE = wb.ReactionDiffusion(0.15, 1.6631)
 MODEL = wb.modal_model(PDE, 6, 0.016)
@@ -227,7 +227,7 @@ def test_scenario(field, value):
 @settings(max_examples=40, deadline=None)
 @given(field=st.sampled_from(FIELDS), value=junk)
 def test_load_scenario(tmp_path_factory, field, value):
-    from workbench.scenario import _toml_value
+    from workbench.scenario.definition import _toml_value
 
     try:
         text = f"{field} = {_toml_value(value)}\n"

@@ -1,23 +1,27 @@
 """DMOC + modal MPC workbench for a reaction-diffusion bar with a moving actuator arm.
 
-The modules follow the paper:
+The subpackages follow the paper; each imports only from those listed before it
+(``docs/architecture.md``; the contract is ``[tool.importlinter]`` in ``pyproject.toml``):
 
+* :mod:`workbench.core` — errors, argument checks, the paper's numbers, threads, outputs.
 * :mod:`workbench.dmoc` — the actuator arm and its DMOC quadratic program (§II-A).
-* :mod:`workbench.pde` — the reaction-diffusion PDE and its eigenpairs (§II-B).
-* :mod:`workbench.galerkin` — its modal basis and exact discretization (§II-B, C).
-* :mod:`workbench.plant` — an independent high-fidelity plant used as the truth.
-* :mod:`workbench.mmpc` — modal MPC with slack-softened point-state constraints (§II-D).
-* :mod:`workbench.observer`, :mod:`workbench.output_feedback` — point sensors, a modal
-  Kalman filter and output feedback (the paper's future work).
-* :mod:`workbench.scenario`, :mod:`workbench.policy` — the paper's study and the actuator
-  activation policy (§III, eq. 30).
+* :mod:`workbench.modal` — the reaction-diffusion PDE and its modal model (§II-B, C).
+* :mod:`workbench.reference` — independent textbook solutions, for the tests and notebooks.
+* :mod:`workbench.plant` — the high-fidelity plants used as the truth.
+* :mod:`workbench.mpc` — modal MPC with slack-softened point-state constraints (§II-D).
+* :mod:`workbench.loop` — the closed loop, point sensors, a modal Kalman filter and
+  output feedback (the paper's future work).
+* :mod:`workbench.scenario` — the study's inputs, from the paper or a TOML file.
+* :mod:`workbench.policy` — the actuator activation policy (§III, eq. 30) and the study.
+* :mod:`workbench.sweeps` — parameter sweeps of the study.
+* :mod:`workbench.plots`, :mod:`workbench.report`, :mod:`workbench.panels` — figures,
+  what ``reproduce`` writes, the notebooks' slider panels.
+* :mod:`workbench.site`, :mod:`workbench.cli` — the course site and the command line.
 """
 
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import TYPE_CHECKING
 
 #: Where each public name lives. ``import workbench`` imports none of these modules
@@ -26,28 +30,27 @@ from typing import TYPE_CHECKING
 #: and the command line can prepare its process before the heavy imports.
 _EXPORTS = {
     "Arm": "dmoc", "DMOCProblem": "dmoc", "TransferSolution": "dmoc", "build_dmoc": "dmoc",
-    "InfeasibleError": "errors", "SolveError": "errors",
-    "ModalModel": "galerkin", "ReactionDiffusion": "pde",
-    "dynamics_constraints": "galerkin", "modal_model": "galerkin",
-    "MMPCProblem": "mmpc", "MMPCSolution": "mmpc", "build_mmpc": "mmpc",
-    "Observer": "observer", "build_observer": "observer",
+    "InfeasibleError": "core.errors", "SolveError": "core.errors",
+    "ModalModel": "modal", "ReactionDiffusion": "modal",
+    "dynamics_constraints": "modal", "modal_model": "modal",
+    "MMPCProblem": "mpc", "MMPCSolution": "mpc", "build_mmpc": "mpc",
+    "Observer": "loop", "build_observer": "loop",
     "FiniteElementPlant": "plant", "ModalPlant": "plant", "PlantRun": "plant",
     "simulate": "policy",
     "Scenario": "scenario", "load_scenario": "scenario", "paper_scenario": "scenario",
-    "sweep": "sweep",
+    "sweep": "sweeps",
 }  # fmt: skip
 
 if TYPE_CHECKING:  # the same names, for type checkers and editors
-    from .dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
-    from .errors import InfeasibleError, SolveError
-    from .galerkin import ModalModel, dynamics_constraints, modal_model
-    from .mmpc import MMPCProblem, MMPCSolution, build_mmpc
-    from .observer import Observer, build_observer
-    from .pde import ReactionDiffusion
-    from .plant import FiniteElementPlant, ModalPlant, PlantRun
-    from .policy import simulate
-    from .scenario import Scenario, load_scenario, paper_scenario
-    from .sweep import sweep
+    from workbench.core.errors import InfeasibleError, SolveError
+    from workbench.dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
+    from workbench.loop import Observer, build_observer
+    from workbench.modal import ModalModel, ReactionDiffusion, dynamics_constraints, modal_model
+    from workbench.mpc import MMPCProblem, MMPCSolution, build_mmpc
+    from workbench.plant import FiniteElementPlant, ModalPlant, PlantRun
+    from workbench.policy import simulate
+    from workbench.scenario import Scenario, load_scenario, paper_scenario
+    from workbench.sweeps import sweep
 
 __all__ = [
     "Arm",
@@ -95,31 +98,3 @@ def __getattr__(name: str):
 
 def __dir__() -> list[str]:
     return sorted({*globals(), *__all__})
-
-
-class _Package(types.ModuleType):
-    """The package, whose ``sweep`` is always the function :func:`workbench.sweep.sweep`.
-
-    The submodule :mod:`workbench.sweep` has the same name, and importing a submodule
-    sets the package's attribute of that name to the module. Before the package's names
-    were lazy, ``__init__`` imported the function last, so it won; this property keeps
-    it so, whichever module imports :mod:`workbench.sweep` first.
-    """
-
-    @property
-    def sweep(self):
-        from .sweep import sweep
-
-        return sweep
-
-    @sweep.setter
-    def sweep(self, value) -> None:  # the import system's setattr: keep the function
-        pass
-
-    def __reduce__(self):
-        # pickled by name, as dill pickles a plain module (a notebook's functions that
-        # use ``wb`` are pickled with their globals, e.g. by otter and the grader)
-        return importlib.import_module, (self.__name__,)
-
-
-sys.modules[__name__].__class__ = _Package

@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .style import SLIDE_SIZE, finish
+from workbench.plots.style import SLIDE_SIZE, finish
 
 
 def _figure_and_axes(fig: Figure | None, axes: Sequence[Axes] | None, n: int, size):

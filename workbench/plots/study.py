@@ -25,7 +25,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .style import finish, slide_figure
+from workbench.plots.style import finish, slide_figure
 
 BOUND_STYLE = {"color": "tab:red", "ls": "--", "lw": 1.5}
 ZOOM_STYLE = {"color": "0.85", "zorder": 0}

@@ -20,10 +20,11 @@ import numpy as np
 from matplotlib.colors import LogNorm, TwoSlopeNorm
 from matplotlib.figure import Figure
 
-from ..sweep import COLUMNS, benefit_of_moving
+from workbench.sweeps.runner import COLUMNS, benefit_of_moving
 
 
-def _fields(df) -> list[str]:
+def grid_fields(df) -> list[str]:
+    """The grid fields of a sweep's rows: every column that is not a result column."""
     fields = [c for c in df.columns if c not in COLUMNS]
     if not fields:
         raise ValueError("the DataFrame has no grid fields; is it the result of wb.sweep?")
@@ -92,7 +93,7 @@ def plot_map(
     ``log`` (default: True for the cost) draws the colors on a log scale. Failed runs
     show as "failed".
     """
-    fields = _fields(df)
+    fields = grid_fields(df)
     df, note = _slice(df, fields)
     policies = list(dict.fromkeys(df["policy"]))
     x, y = _axes_values(df, fields)
@@ -126,7 +127,7 @@ def plot_benefit_map(
     Blue where switching beats the fixed actuator at the same start, red where it loses;
     "failed" where either run has no result.
     """
-    fields = _fields(df)
+    fields = grid_fields(df)
     df, note = _slice(df, fields)
     wide = benefit_of_moving(df)
     x, y = _axes_values(df, fields)
@@ -139,35 +140,3 @@ def plot_benefit_map(
     _draw(ax, Z, x, y, fields, norm, "RdBu", "benefit b", fig, ".0%")
     ax.set_title(title + note, fontsize=10)
     return fig
-
-
-def sweep_panel(df):
-    """An Explore panel: pick the column a heat map shows (cost, benefit, violation, …).
-
-    A :class:`~workbench.panels.Panel` over a finished sweep; it computes nothing, so it
-    is instant. Shows the benefit of moving by default.
-    """
-    import ipywidgets as W
-
-    from ..panels import Panel
-
-    options = ["benefit of moving", "cost", "worst_violation", "max_abs_input", "moves"]
-    controls = {"column": W.Dropdown(options=options, value=options[0], description="map")}
-    fields = _fields(df)
-
-    def compute(column):
-        if column == "benefit of moving":
-            wide = benefit_of_moving(df)
-            numbers = {
-                "points where moving pays": int((wide["benefit"] > 0).sum()),
-                "of": int(len(wide)),
-                "best benefit": float(wide["benefit"].max()),
-            }
-            return numbers, [plot_benefit_map(df)], wide
-        numbers = {
-            f"max {column}": float(df[column].astype(float).max()),
-            "grid": " × ".join(fields),
-        }
-        return numbers, [plot_map(df, column)], df
-
-    return Panel("Sweep heat maps", controls, compute)

@@ -57,7 +57,7 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg
 
-from .. import _validate as check
+from workbench.core import validate as check
 
 
 def state_space(mass: float, damping: float, stiffness: float) -> tuple[np.ndarray, np.ndarray]:

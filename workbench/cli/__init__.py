@@ -1,0 +1,10 @@
+"""The command line, ``python -m workbench reproduce|sweep``.
+
+* :mod:`~workbench.cli.main` — the parser, the checks before any file is written, and
+  ``reproduce``;
+* :mod:`~workbench.cli.sweep` — the ``sweep`` command;
+* :mod:`~workbench.cli.startup` — what the process does before the heavy imports.
+
+It is the top layer: nothing in the workbench imports it. This ``__init__`` imports none of
+its modules, so that ``python -m workbench --help`` answers at once.
+"""

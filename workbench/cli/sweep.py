@@ -1,0 +1,249 @@
+"""``python -m workbench sweep``: a parameter sweep on Dask, written to a folder.
+
+::
+
+    python -m workbench sweep --grid transfer_weight=1e-7:1e-3:5:log --grid arm_mass=10,100,1000 \\
+        --steps 125 --out sweeps/w_by_M [--workers 2 | --scheduler tcp://host:8786] \\
+        [--policies switching,fixed] [--scenario base.toml]
+
+writes into ``--out``:
+
+* ``results.parquet``, ``results.csv``: one row per grid point and policy
+  (:func:`workbench.sweep.sweep`);
+* ``sweep.toml`` (the base scenario) and ``sweep.json`` (grid, steps, policies, versions,
+  the command line, row counts);
+* ``cost.png`` (closed-loop cost per policy) and ``benefit.png`` (benefit of moving, when
+  both policies run) over the first two grid fields;
+* ``rows/``: the finished rows. Running the same command again computes only the rows
+  that are missing (after Ctrl-C, a crash, or a grid that grew).
+
+Every file is written to a temporary name in ``--out`` and renamed. Bad input stops the
+command before it writes anything, with exit status 2 and one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from workbench import __version__
+from workbench.policy.switching import POLICIES
+from workbench.scenario.definition import Scenario, load_scenario, paper_scenario
+from workbench.sweeps.runner import RowStore, check_grid, plan, sweep, write_atomic
+
+_PROTOCOLS = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """Register the ``sweep`` subcommand on ``sub`` (the main parser's subparsers)."""
+    p = sub.add_parser(
+        "sweep",
+        help="run a parameter sweep of closed loops on Dask; write results and heat maps",
+        description=(
+            "Run the closed loop of every point of a Cartesian grid of scenario fields, for "
+            "each policy, on a local Dask cluster or an existing one; write results.parquet/"
+            ".csv, the scenario and versions, and heat maps of the cost and of the benefit "
+            "of moving. Re-running the same command computes only the missing rows."
+        ),
+        epilog=(
+            "GRID: FIELD=v1,v2,... or FIELD=start:stop:num (linspace) or "
+            "FIELD=start:stop:num:log (geomspace). Tuple fields take entries joined by '/', "
+            "e.g. u_bounds=-9/9,-5/5. Example: python -m workbench sweep --grid "
+            "transfer_weight=1e-7:1e-3:5:log --grid arm_mass=10,100,1000 --steps 125 "
+            "--out sweep_w_M"
+        ),
+    )
+    p.add_argument("--grid", action="append", metavar="FIELD=VALUES", required=True)
+    p.add_argument("--steps", type=int, default=125, help="closed-loop samples (default 125)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--workers", type=int, help="local worker processes (default: cores)")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing Dask scheduler (tcp://host:port), or 'synchronous' "
+        "to run in this process",
+    )
+    p.add_argument("--policies", default="switching,fixed", help="default: switching,fixed")
+    p.add_argument("--scenario", type=Path, help="base scenario TOML (default: the paper's)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return p
+
+
+def _parse_one(name: str, text: str, default):
+    if isinstance(default, tuple):
+        return tuple(float(v) for v in text.split("/"))
+    if isinstance(default, bool):
+        if text.lower() not in ("true", "false", "1", "0"):
+            raise ValueError(text)
+        return text.lower() in ("true", "1")
+    if isinstance(default, int):
+        return int(text)
+    if isinstance(default, float):
+        return float(text)
+    return text
+
+
+def parse_grid_option(option: str) -> tuple[str, list]:
+    """``FIELD=v1,v2`` or ``FIELD=start:stop:num[:log]`` → (field, values)."""
+    if "=" not in option:
+        raise ValueError(f"--grid {option!r}: expected FIELD=VALUES")
+    name, spec = (s.strip() for s in option.split("=", 1))
+    check_grid({name: [0]})  # the field name, with "did you mean"
+    default = getattr(paper_scenario(), name)
+    try:
+        if ":" in spec and not isinstance(default, str):
+            parts = spec.split(":")
+            if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
+                raise ValueError
+            start, stop, num = float(parts[0]), float(parts[1]), int(parts[2])
+            if num < 1:
+                raise ValueError
+            space = np.geomspace if len(parts) == 4 else np.linspace
+            # 12 significant digits: geomspace(1e-7, 1e-3, 5) gives 1e-06, not
+            # 1.0000000000000002e-06, so a value typed by hand is the same grid point (row key)
+            values = [float(f"{v:.12g}") for v in space(start, stop, num)]
+            if isinstance(default, int) and not isinstance(default, bool):
+                if any(v != round(v) for v in values):
+                    raise ValueError
+                values = [int(round(v)) for v in values]
+            elif not isinstance(default, float):
+                raise ValueError
+        else:
+            values = [_parse_one(name, v.strip(), default) for v in spec.split(",") if v.strip()]
+    except ValueError:
+        kind = type(default).__name__
+        raise ValueError(
+            f"--grid {option!r}: cannot read the values of {name} ({kind}); use "
+            "v1,v2,... or start:stop:num[:log]"
+        ) from None
+    return name, values
+
+
+def _fail(message: str) -> int:
+    print(f"python -m workbench sweep: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _check(args):
+    """Everything the run needs, checked before the first file is written."""
+    grid: dict[str, list] = {}
+    for option in args.grid:
+        name, values = parse_grid_option(option)
+        if name in grid:
+            raise ValueError(f"--grid {name} is given twice")
+        grid[name] = values
+    check_grid(grid)
+    base = load_scenario(args.scenario) if args.scenario else paper_scenario()
+    policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
+    plan(base, grid, args.steps, policies)  # steps, policies, and every point's scenario
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.scheduler is not None and args.workers is not None:
+        raise ValueError("--workers is for the local cluster; do not give it with --scheduler")
+    s = args.scheduler
+    if s is not None and s != "synchronous" and not s.startswith(_PROTOCOLS):
+        raise ValueError(f"--scheduler {s!r}: expected an address like tcp://host:8786")
+    if args.out.exists() and not args.out.is_dir():
+        raise ValueError(f"--out {args.out} exists and is not a folder")
+    return base, grid, policies
+
+
+def _write_text(path: Path, text: str) -> Path:
+    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def _write_figure(path: Path, fig) -> Path:
+    return write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
+
+
+def _metadata(base: Scenario, grid, policies, args, df=None) -> str:
+    import dask
+    import distributed
+
+    data = {
+        "workbench": __version__,
+        "dask": dask.__version__,
+        "distributed": distributed.__version__,
+        "grid": grid,
+        "steps": args.steps,
+        "policies": list(policies),
+        "scheduler": args.scheduler or f"LocalCluster({args.workers or 'cores'} workers)",
+        "command": ["python", "-m", "workbench", *sys.argv[1:]],
+        "scenario": {f.name: getattr(base, f.name) for f in dataclasses.fields(base)},
+    }
+    if df is not None:
+        data["rows"] = {
+            "total": len(df),
+            "computed": df.attrs["computed"],
+            "reused": df.attrs["reused"],
+            "by_status": {k: int(v) for k, v in df["status"].value_counts().items()},
+        }
+    return json.dumps(data, indent=2, default=str) + "\n"
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the ``sweep`` subcommand; return the exit status."""
+    try:
+        base, grid, policies = _check(args)
+    except (ValueError, TypeError) as err:
+        return _fail(str(err))
+    client = args.scheduler  # None: a local cluster of --workers processes
+    if client is not None and client != "synchronous":
+        from distributed import Client
+
+        try:
+            client = Client(client, timeout="10s")
+        except OSError as err:
+            return _fail(f"--scheduler {args.scheduler}: cannot connect ({err})")
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    rows = out / "rows"
+    _write_text(out / "sweep.toml", base.to_toml())
+    _write_text(out / "sweep.json", _metadata(base, grid, policies, args))
+    try:
+        df = sweep(
+            base,
+            grid,
+            args.steps,
+            policies,
+            client=client,
+            cache=rows,
+            workers=args.workers,
+            progress=not args.no_progress,
+        )
+    except KeyboardInterrupt:
+        saved = len(RowStore(rows).load())
+        print(
+            f"interrupted: {saved} finished rows are saved in {rows}; run the same command "
+            "again to compute only the missing ones",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        if client is not None and not isinstance(client, str):
+            client.close()
+    written = [
+        write_atomic(out / "results.parquet", lambda tmp: df.to_parquet(tmp, index=False)),
+        write_atomic(out / "results.csv", lambda tmp: df.to_csv(tmp, index=False)),
+        _write_text(out / "sweep.json", _metadata(base, grid, policies, args, df)),
+        out / "sweep.toml",
+    ]
+    from workbench.plots import sweep as plots
+
+    if (df["status"] == "ok").any():
+        written.append(_write_figure(out / "cost.png", plots.plot_cost_map(df)))
+        if set(POLICIES) <= set(policies):
+            written.append(_write_figure(out / "benefit.png", plots.plot_benefit_map(df)))
+    for path in written:
+        print(path)
+    counts = ", ".join(f"{k}: {v}" for k, v in df["status"].value_counts().items())
+    print(
+        f"{len(df)} rows ({counts}); computed {df.attrs['computed']}, "
+        f"reused {df.attrs['reused']} from {rows}"
+    )
+    return 0

@@ -1,0 +1,285 @@
+r"""A built DMOC transfer problem and its solution (paper §II-A, (10)).
+
+:class:`DMOCProblem` is what :func:`~workbench.dmoc.build_dmoc` returns: the QP (10) in
+physical units, its nondimensional twin (:mod:`workbench.dmoc_scaling`) and
+:meth:`DMOCProblem.solve`, which solves the twin, reports infeasibility or a solver
+failure with a hint, and returns a :class:`TransferSolution` in physical units.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+
+from workbench.core import validate as check
+from workbench.core.errors import InfeasibleError, SolveError
+from workbench.dmoc.arm import Arm
+from workbench.dmoc.qp import dmoc_qp
+from workbench.dmoc.scaling import Scales, scaled_arm
+
+#: Solver used for every DMOC problem.
+SOLVER = cp.CLARABEL
+
+
+@dataclass(frozen=True)
+class TransferSolution:
+    r"""The optimal DMOC transfer.
+
+    Attributes
+    ----------
+    t : ndarray, shape (steps + 1,)
+        Node times :math:`t_k = k h`.
+    q : ndarray, shape (steps + 1,)
+        Node positions :math:`q_k`.
+    v : ndarray, shape (steps,)
+        Discrete velocities :math:`v_k = (q_{k+1} - q_k)/h`, the mean velocity over
+        :math:`[t_k, t_{k+1}]`.
+    u : ndarray, shape (steps,)
+        Controls :math:`u_{k+\alpha}`, acting at :math:`t_k + \alpha h`.
+    cost : float
+        :math:`\sum_k h\, \tfrac12 u_{k+\alpha}^2`, in N²·s.
+    status : str
+        The CVXPY status (always ``"optimal"``; other outcomes raise).
+    solve_time : float
+        Wall time of the (re-)solve through CVXPY, in seconds.
+    alpha : float
+        The quadrature parameter :math:`\alpha` of the problem.
+    v_start, v_end : float
+        The boundary velocities :math:`\dot q(0)`, :math:`\dot q(T)` that were imposed.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    cost: float
+    status: str
+    solve_time: float
+    alpha: float = 0.5
+    v_start: float = 0.0
+    v_end: float = 0.0
+
+    @property
+    def dt(self) -> float:
+        """Time step h."""
+        return float(self.t[1] - self.t[0])
+
+    @property
+    def t_control(self) -> np.ndarray:
+        r"""Times :math:`t_k + \alpha h` at which the controls :math:`u_{k+\alpha}` act."""
+        return self.t[:-1] + self.alpha * self.dt
+
+
+@dataclass(frozen=True, eq=False)
+class DMOCProblem:
+    r"""A built DMOC transfer problem; see :func:`~workbench.dmoc.build_dmoc`.
+
+    Attributes
+    ----------
+    problem : cvxpy.Problem
+        The quadratic program (10) in physical units, as the paper writes it. DPP in its
+        parameters. It is the problem to read and to check a trajectory against
+        (set ``q.value`` and ``u.value``, evaluate the constraints); :meth:`solve`
+        solves its nondimensional twin ``scaled_problem`` and writes the physical
+        solution back into ``q`` and ``u``.
+    q, u : cvxpy.Variable
+        Node positions :math:`q_0 \dots q_{N_d}` and controls :math:`u_{k+\alpha}`.
+    start, end, v_start, v_end : cvxpy.Parameter
+        Boundary positions and velocities, shared by both problems.
+    constraints : dict[str, list of cvxpy.Constraint]
+        The constraints grouped by the paper's equation numbers: ``"boundary"``,
+        ``"10a"``, ``"10b"``, ``"10c"``, ``"10d"`` (force bounds) and ``"velocity"``.
+    scaled_problem : cvxpy.Problem
+        The same equations in the units of ``scales`` (variables ``q_hat``, ``u_hat``),
+        which is what the solver sees; see :class:`Scales`.
+    scaled_constraints : dict
+        Its constraints, grouped as ``constraints``.
+    scales : Scales
+        :math:`D`, :math:`T`, :math:`F`.
+    arm : Arm
+    steps : int
+        :math:`N_d`.
+    dt : float
+        :math:`h`.
+    alpha : float
+    force_bounds, velocity_bounds : (float, float) or None
+        The bounds as (low, high) pairs.
+    solver_options : dict
+        Extra keyword arguments for ``problem.solve`` (Clarabel settings such as
+        ``tol_feas``); set them with ``dataclasses.replace(tr, solver_options={...})``.
+        They act on the scaled problem, where the tolerances are relative to O(1)
+        quantities.
+    """
+
+    problem: cp.Problem = field(repr=False)
+    q: cp.Variable = field(repr=False)
+    u: cp.Variable = field(repr=False)
+    start: cp.Parameter = field(repr=False)
+    end: cp.Parameter = field(repr=False)
+    v_start: cp.Parameter = field(repr=False)
+    v_end: cp.Parameter = field(repr=False)
+    constraints: dict = field(repr=False)
+    arm: Arm
+    steps: int
+    dt: float
+    alpha: float
+    force_bounds: tuple[float, float] | None = None
+    velocity_bounds: tuple[float, float] | None = None
+    solver_options: dict = field(default_factory=dict, repr=False)
+    scaled_problem: cp.Problem | None = field(default=None, repr=False)
+    scaled_constraints: dict = field(default_factory=dict, repr=False)
+    scales: Scales | None = None
+    q_hat: cp.Variable | None = field(default=None, repr=False)
+    u_hat: cp.Variable | None = field(default=None, repr=False)
+
+    @property
+    def duration(self) -> float:
+        """Transfer time :math:`T = N_d h`."""
+        return self.steps * self.dt
+
+    @property
+    def t(self) -> np.ndarray:
+        """Node times, shape (steps + 1,)."""
+        return self.dt * np.arange(self.steps + 1)
+
+    def solve(
+        self,
+        start: float | None = None,
+        end: float | None = None,
+        v_start: float | None = None,
+        v_end: float | None = None,
+    ) -> TransferSolution:
+        """Solve the transfer, optionally with new boundary values.
+
+        Keyword values set the parameters before solving; the compiled problem is
+        re-used (DPP), so a re-solve costs about a millisecond.
+
+        Raises
+        ------
+        ValueError
+            If a given value is not a finite real number.
+        InfeasibleError
+            If the force or velocity bounds leave no feasible transfer.
+        SolveError
+            For any other outcome than an optimal solution.
+        """
+        new = {}
+        for name, value in (
+            ("start", start),
+            ("end", end),
+            ("v_start", v_start),
+            ("v_end", v_end),
+        ):
+            if value is not None:
+                new[name] = check.finite(name, value)
+        for name, value in new.items():
+            getattr(self, name).value = value
+        t0 = time.perf_counter()
+        try:
+            self.scaled_problem.solve(solver=SOLVER, enforce_dpp=True, **self.solver_options)
+        except cp.error.SolverError as exc:
+            raise SolveError(
+                f"Clarabel failed on the DMOC transfer {self._describe()}: {exc}",
+                "solver_error",
+                "check that the arm parameters and the time step are finite and of sensible scale",
+            ) from exc
+        elapsed = time.perf_counter() - t0
+        status = self.scaled_problem.status
+        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            raise self._infeasible(status)
+        if status != cp.OPTIMAL:
+            raise SolveError(
+                f"the DMOC transfer {self._describe()} was not solved to optimality",
+                status,
+                "a bound may sit at the feasibility limit; widen it slightly or give the "
+                "transfer more time",
+            )
+        sc = self.scales
+        q = sc.distance * np.asarray(self.q_hat.value, dtype=float)
+        u = sc.force * np.asarray(self.u_hat.value, dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(u))):
+            raise SolveError(
+                f"the DMOC transfer {self._describe()} returned non-finite values",
+                "solver_error",
+                "check that the arm parameters and the time step are of sensible scale",
+            )
+        self.q.value, self.u.value = q, u
+        return TransferSolution(
+            t=self.t,
+            q=q,
+            v=np.diff(q) / self.dt,
+            u=u,
+            cost=float(self.dt * 0.5 * np.sum(u**2)),
+            status=status,
+            solve_time=elapsed,
+            alpha=self.alpha,
+            v_start=float(self.v_start.value),
+            v_end=float(self.v_end.value),
+        )
+
+    def _describe(self) -> str:
+        return (
+            f"{self.start.value:g} -> {self.end.value:g} (velocities {self.v_start.value:g}, "
+            f"{self.v_end.value:g}) in {self.steps} steps of {self.dt:g}"
+        )
+
+    def _unbounded_peak(self) -> float | None:
+        """Peak |u| of the same transfer without any bound, or None if that fails too."""
+        sc = self.scales
+        D, T, F = sc.distance, sc.time, sc.force
+        M_, C_, K_ = scaled_arm(self.arm, sc)
+        free = dmoc_qp(
+            M_, C_, K_, self.dt / T, self.alpha, self.steps,
+            q_0=float(self.start.value) / D,
+            q_T=float(self.end.value) / D,
+            p_0=M_ * (T / D) * float(self.v_start.value),
+            p_T=M_ * (T / D) * float(self.v_end.value),
+        )  # fmt: skip
+        try:
+            free.problem.solve(solver=SOLVER)
+        except cp.error.SolverError:
+            return None
+        if free.problem.status != cp.OPTIMAL:
+            return None
+        peak = float(np.max(np.abs(F * np.asarray(free.u.value, dtype=float))))
+        return peak if math.isfinite(peak) else None
+
+    def _infeasible(self, status: str) -> InfeasibleError | SolveError:
+        given = {
+            name: value
+            for name, value in (
+                ("force_bounds", self.force_bounds),
+                ("velocity_bounds", self.velocity_bounds),
+            )
+            if value is not None
+        }
+        if not given:
+            # Without bounds the discrete equations always have a solution (2N + 1
+            # unknowns, N + 3 independent equations): this is a numerical failure.
+            return SolveError(
+                f"the solver reported the unbounded DMOC transfer {self._describe()} "
+                "infeasible, which it is not",
+                status,
+                "the arm parameters or the time step are so extreme that even the scaled "
+                "problem is ill-conditioned; check their units",
+            )
+        culprit = " and ".join(f"{n}={v}" for n, v in given.items())
+        hint = ""
+        if self.force_bounds is not None:
+            peak = self._unbounded_peak()
+            if peak is not None:
+                low, high = self.force_bounds
+                hint = (
+                    f"without bounds the optimal transfer peaks at |u| = {peak:.4g}, while "
+                    f"force_bounds allow [{low:g}, {high:g}]; "
+                )
+        return InfeasibleError(
+            f"the DMOC transfer {self._describe()} is infeasible with {culprit}",
+            status,
+            f"{hint}widen {' or '.join(given)}, give the transfer more time (more steps "
+            "or a larger dt), or move a shorter distance",
+        )

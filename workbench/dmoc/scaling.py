@@ -1,0 +1,86 @@
+r"""The nondimensional units in which the DMOC QP (10a)–(10d) is solved.
+
+In physical units the numbers of the DMOC transfer span many decades (the Fig. 2
+transfer costs 3.75e6; a heavy arm or a short step pushes the cost past 1e18). With the
+distance :math:`D`, duration :math:`T` and force :math:`F` of :class:`Scales` the
+transfer is O(1), and the equations (10a)–(10c) keep their form with every symbol
+hatted. :func:`transfer_scales` picks the units of one transfer;
+:func:`~workbench.dmoc.build_dmoc` builds the scaled twin of the QP with them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from workbench.dmoc.arm import Arm
+
+
+@dataclass(frozen=True)
+class Scales:
+    r"""The units in which :func:`~workbench.dmoc.build_dmoc` solves the QP: O(1) for the transfer.
+
+    With the distance :math:`D`, the duration :math:`T = N_d h` and the force
+    :math:`F = D\,(M/T^2 + C/T + K)` (the force that accelerates, damps or holds the arm
+    over the distance :math:`D` in the time :math:`T`), the dimensionless quantities are
+
+    .. math::
+
+        \hat q = q / D, \quad \hat u = u / F, \quad \hat h = h / T = 1/N_d, \quad
+        \hat v = v\,T / D, \quad
+        \hat M = \frac{M D}{T^2 F}, \quad \hat C = \frac{C D}{T F}, \quad
+        \hat K = \frac{K D}{F},
+
+    so that :math:`\hat M + \hat C + \hat K = 1`. Dividing (10a)–(10c) by :math:`F`
+    gives the *same* equations with every symbol hatted, and the cost is
+    :math:`J = T F^2 \hat J`.
+
+    Attributes
+    ----------
+    distance, time, force : float
+        :math:`D` (length), :math:`T` (time) and :math:`F` (force).
+    """
+
+    distance: float
+    time: float
+    force: float
+
+    @property
+    def velocity(self) -> float:
+        """:math:`D/T`, the unit of the dimensionless velocity."""
+        return self.distance / self.time
+
+    @property
+    def cost(self) -> float:
+        r""":math:`T F^2`, the unit of the dimensionless cost :math:`\hat J`."""
+        return self.time * self.force**2
+
+
+def transfer_scales(arm: Arm, start, end, v_start, v_end, duration: float) -> Scales:
+    r"""The :class:`Scales` of a transfer: :math:`D` is the distance to cover,
+
+    .. math::
+
+        D = \max\big(|q(T) - q(0)|,\; |\dot q(0)|\,T,\; |\dot q(T)|\,T\big),
+
+    or :math:`\max(|q(0)|, |q(T)|, 1)` for a transfer that covers no distance at all.
+    """
+    D = max(abs(end - start), abs(v_start) * duration, abs(v_end) * duration)
+    if not D > 0 or not math.isfinite(D):
+        D = max(abs(start), abs(end), 1.0)
+    T = duration
+    F = D * (arm.mass / T**2 + arm.damping / T + arm.stiffness)
+    return Scales(distance=D, time=T, force=F)
+
+
+def scaled_arm(arm: Arm, scales: Scales) -> tuple[float, float, float]:
+    r"""The arm's :math:`\hat M = M D / (T^2 F)`, :math:`\hat C = C D / (T F)` and
+    :math:`\hat K = K D / F` in the units of ``scales``."""
+    D, T, F = scales.distance, scales.time, scales.force
+    M, C, K = float(arm.mass), float(arm.damping), float(arm.stiffness)
+    return M * D / (T**2 * F), C * D / (T * F), K * D / F
+
+
+def scaled_pair(pair: tuple[float, float] | None, unit: float) -> tuple[float, float] | None:
+    """The bound ``pair`` (or None) in units of ``unit``."""
+    return None if pair is None else (pair[0] / unit, pair[1] / unit)

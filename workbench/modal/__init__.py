@@ -1,0 +1,32 @@
+"""The reaction-diffusion PDE and its modal model (§II-B and §II-C of the paper).
+
+* :mod:`~workbench.modal.pde` — the PDE (11)-(13) and its eigenpairs;
+* :mod:`~workbench.modal.galerkin` — the modal basis, the actuator's input vector and the
+  exact discretization (17)-(21): :class:`ModalModel`, :func:`modal_model`;
+* :mod:`~workbench.modal.dynamics` — the readable modal dynamics constraints (29a)-(29b).
+
+It imports only :mod:`workbench.core`.
+"""
+
+from workbench.modal.dynamics import dynamics_constraints
+from workbench.modal.galerkin import (
+    ACTUATOR_SHAPES,
+    MAX_EXPONENT,
+    ModalModel,
+    check_project_budget,
+    modal_model,
+    zoh_factor,
+)
+from workbench.modal.pde import BOUNDARIES, ReactionDiffusion
+
+__all__ = [
+    "ACTUATOR_SHAPES",
+    "BOUNDARIES",
+    "MAX_EXPONENT",
+    "ModalModel",
+    "ReactionDiffusion",
+    "check_project_budget",
+    "dynamics_constraints",
+    "modal_model",
+    "zoh_factor",
+]

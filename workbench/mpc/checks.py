@@ -1,0 +1,84 @@
+"""Input checks and failure hints of :class:`~workbench.mmpc_problem.MMPCProblem`.
+
+Each check raises a :class:`TypeError` (wrong kind of value) or :class:`ValueError`
+(wrong value) that names the argument and says what is allowed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workbench.mpc.solution import INFEASIBLE_STATUSES
+
+
+def state(mpc, x0) -> np.ndarray:
+    """``x0`` as an (n,) float array of finite modal coordinates."""
+    n = mpc.model.n_modes
+    if type(x0) is np.ndarray and x0.dtype == np.float64 and x0.shape == (n,):
+        if not np.isfinite(x0).all():  # the closed loop's case: only this is left to check
+            raise ValueError("x0 must be finite")
+        return x0
+    if isinstance(x0, bool | np.bool_):
+        raise TypeError(f"x0 must be {n} real modal coordinates, got {x0!r}")
+    try:
+        arr = np.asarray(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"x0 must be {n} real modal coordinates, got {x0!r}") from None
+    if arr.shape != (n,):
+        raise ValueError(
+            f"x0 must have shape ({n},), one coordinate per mode, got shape {arr.shape}"
+        )
+    if not np.isfinite(arr).all():
+        raise ValueError("x0 must be finite")
+    return arr
+
+
+def positions(mpc, positions) -> tuple[np.ndarray, bytes]:
+    """Positions as an (N,) array and its cache key; checked unless already cached."""
+    N = mpc.horizon
+    if isinstance(positions, bool | np.bool_) or (
+        isinstance(positions, np.ndarray) and positions.dtype == bool
+    ):
+        raise TypeError(f"positions must be real numbers in the domain, got {positions!r}")
+    try:
+        arr = np.asarray(positions, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"positions must be real numbers, got {positions!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(N, float(arr))
+    if arr.shape != (N,):
+        raise ValueError(
+            f"positions must be a float or have length horizon = {N}, got shape {arr.shape}"
+        )
+    key = arr.tobytes()
+    if key not in mpc._paths:
+        arr = mpc.model.pde.check_position("positions", arr)
+    return arr, key
+
+
+def hint(mpc, q: np.ndarray, status: str, note: str = "") -> str:
+    """What to change when the solve failed, for :meth:`MMPCSolution.raise_for_status`."""
+    if status not in INFEASIBLE_STATUSES:
+        text = (
+            "the solver stopped without a certified optimum; try solver='CLARABEL', a "
+            "larger iteration limit in solver_opts, or rescale Q, R and slack_weight"
+        )
+        if note:
+            text = f"{note}; {text}"
+        return text + (f" (the solver raised {mpc._error})" if mpc._error else "")
+    B_slow = np.abs(mpc.model.input_vector(q)[:, mpc.model.slow])  # |B_n(q_i)|, (N, n_s)
+    blind = np.flatnonzero(B_slow.max(axis=0) < 1e-9 * max(B_slow.max(), 1.0))
+    hard = "input bounds (29c)" + (" and Δu limit (26)" if mpc.du_max is not None else "")
+    if mpc.x_bounds is not None and not mpc.soft:
+        hard += " and hard point constraint (29d)-(29e)"
+    text = (
+        f"the terminal equality (29f) on the unstable modes and the {hard} cannot all "
+        "hold: move the actuator off a node of an unstable mode, widen u_bounds, or "
+        "lengthen the horizon"
+    )
+    if blind.size:
+        text = (
+            f"the actuator sits on a node of unstable mode(s) {blind.tolist()} at every "
+            "step (B_n(q) = 0), so it cannot steer them to zero as (29f) demands; " + text
+        )
+    return text

@@ -1,0 +1,510 @@
+r"""The parametrized MMPC problem, :class:`MMPCProblem`: set parameters, solve, certify.
+
+:func:`workbench.mmpc.build_mmpc` builds it. Which paths a solve can take:
+
+* ``formulation="sparse"`` (the default): the readable problem of
+  :mod:`workbench.mmpc_sparse` through CVXPY;
+* ``formulation="condensed"``: the pre-stabilized condensed problem of
+  :mod:`workbench.mmpc_condensed` through CVXPY, or, with ``solve(..., fast=True)``,
+  straight to DAQP with a KKT check (:mod:`workbench.mmpc_fast`).
+
+Whatever path runs, a plan is returned as ``"optimal"`` only when it was proven so. An
+uncertified answer (the fast path failing its KKT check, a DAQP error, a solver error or
+an ``optimal_inaccurate`` status) is replaced by a *certified solve*: the sparse problem
+with Clarabel at tight tolerances (:data:`CERTIFIER_OPTS`), whose optimality or
+infeasibility certificate decides; the solution then has ``fallback=True`` and
+:attr:`MMPCProblem.fallbacks` counts it. A user's own iteration limit (``"user_limit"``)
+is reported as it is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from functools import cached_property, partial
+from typing import NamedTuple
+
+import cvxpy as cp
+import numpy as np
+
+from workbench.core import validate as check
+from workbench.modal.galerkin import ModalModel
+from workbench.mpc import checks
+from workbench.mpc.condensed import condensed_problem, path_data
+from workbench.mpc.condensing import CondensedQP, condensed_bytes
+from workbench.mpc.fast import DAQP_INFEASIBLE, DAQP_OPTIMAL, DaqpPath, certify
+from workbench.mpc.solution import LazyStates, MMPCSolution, all_finite
+from workbench.mpc.sparse import sparse_problem, terminal_weights
+
+#: CVXPY's COO canonicalization backend compiles these problems several times faster than
+#: the default and in time linear in N; None falls back to CVXPY's default.
+CANON_BACKEND = getattr(cp.settings, "COO_CANON_BACKEND", None)
+#: Extra arguments of ``Problem.solve`` per solver. PROXQP: CVXPY 1.9's warm re-solve
+#: calls proxsuite's ``update()`` with arguments proxsuite 0.8 rejects, so start cold.
+_SOLVE_KW = {"PROXQP": {"warm_start": False}}
+#: Clarabel's tolerances in the certified solve.
+CERTIFIER_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+#: Memory the condensed data of recent actuator paths may take (see ``_path``).
+CACHE_BUDGET_BYTES = 256 * 2**20
+#: At most this many actuator paths are cached.
+CACHE_SIZE = 64
+#: Statuses after which the certified solve decides (see the module docstring).
+#: How close (relative, absolute) a condensed answer through CVXPY must come to the
+#: KKT-certified optimum to be kept (:meth:`MMPCProblem._checked`).
+CVXPY_COST_TOLERANCE = (1e-7, 1e-12)
+UNCERTIFIED = (cp.SOLVER_ERROR, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED)
+
+
+@dataclass(frozen=True)
+class MMPCSettings:
+    """The checked arguments of :func:`~workbench.mpc.build_mmpc` that shape the problem.
+
+    Units as in :func:`~workbench.mpc.build_mmpc`: ``u_bounds`` in the input's units,
+    ``x_bounds`` in the state's, ``constraint_point`` in length units (None without the
+    point constraint), ``du_max`` in input units per sample (None: no rate limit).
+    """
+
+    Q: float
+    R: float
+    u_bounds: tuple[float, float] | None
+    x_bounds: tuple[float, float] | None
+    constraint_point: float | None
+    slack_weight: float
+    slack_quadratic_weight: float
+    du_weight: float
+    du_max: float | None
+    cost_modes: str
+
+
+class _Result(NamedTuple):
+    status: str
+    u: np.ndarray | None = None
+    x: np.ndarray | None = None
+    slack: np.ndarray | None = None
+    cost: float = math.inf
+    solver_time: float = math.nan
+    fallback: bool = False
+    note: str = ""
+
+
+class MMPCProblem:
+    r"""The parametrized MMPC problem built by :func:`~workbench.mmpc.build_mmpc`.
+
+    Attributes
+    ----------
+    problem : cvxpy.Problem
+        The DPP problem (26), (28), (29a)–(29f) (sparse) or its condensed form; its
+        parameters are listed in ``parameters`` and :meth:`solve` sets them.
+    model : ModalModel
+        The modal model the controller predicts with.
+    horizon : int
+        Horizon N, in steps of ``model.dt``.
+    formulation : {"sparse", "condensed"}
+    cost_modes : {"all", "slow"}
+    solver : str
+        CVXPY solver name (for ``fast=True``: DAQP's model object is used directly).
+    parameters : dict[str, cvxpy.Parameter]
+    variables : dict[str, cvxpy.Variable]
+        Sparse: ``"x"``, ``"u"``, ``"du"``, ``"epsilon"`` (soft point constraint);
+        condensed: ``"c"`` (:math:`c_i = u_i - K_i x_i`) and ``"epsilon"``.
+    point_constraints : list[cvxpy.Constraint]
+        The rows (29d)–(29e); after a solve their ``dual_value`` are the multipliers.
+    Q, R, du_weight, slack_weight, slack_quadratic_weight : float
+        Current weights (change them with :meth:`update`).
+    u_bounds, x_bounds : (float, float) or None
+    du_max : float or None
+    constraint_point : float or None
+    fallbacks : int
+        How many solves so far were decided by the certified solve.
+    """
+
+    def __init__(
+        self,
+        model: ModalModel,
+        horizon: int,
+        settings: MMPCSettings,
+        formulation: str,
+        solver: str,
+        solver_opts: dict | None,
+    ) -> None:
+        self.model, self.horizon = model, horizon
+        self.formulation, self.solver = formulation, solver
+        self.solver_opts = dict(solver_opts or {})
+        self.settings = settings
+        self.cost_modes = settings.cost_modes
+        self.constraint_point = settings.constraint_point
+        self.u_bounds, self.du_max = settings.u_bounds, settings.du_max
+        self.x_bounds = settings.x_bounds if self.constraint_point is not None else None
+        for name in ("Q", "R", "du_weight", "slack_weight", "slack_quadratic_weight"):
+            setattr(self, name, getattr(settings, name))
+        self.soft = math.isfinite(self.slack_weight)
+        n = model.n_modes
+        self.cost_rows = slice(0, n) if self.cost_modes == "all" else model.slow  # the set I
+        self.terminal = terminal_weights(model) if self.cost_modes == "all" else np.zeros(n)
+        self.point_constraints: list[cp.Constraint] = []
+        self.fallbacks = 0
+        self._paths: OrderedDict[bytes, dict] = OrderedDict()
+        self._cache_size = max(
+            1, min(CACHE_SIZE, CACHE_BUDGET_BYTES // condensed_bytes(horizon, n))
+        )
+        self._error = ""
+        p = self.parameters = {}
+        if formulation == "sparse":
+            p["x0"] = cp.Parameter(n, name="x0", value=np.zeros(n))
+            p["Q"] = cp.Parameter(nonneg=True, name="Q", value=self.Q)
+            p["R"] = cp.Parameter(nonneg=True, name="R", value=self.R)
+            p["du_weight"] = cp.Parameter(nonneg=True, name="du_weight", value=self.du_weight)
+        p["u_prev"] = cp.Parameter(name="u_prev", value=0.0)
+        if self.soft and self.x_bounds is not None:
+            p["slack_weight"] = cp.Parameter(
+                nonneg=True, name="slack_weight", value=self.slack_weight
+            )
+            p["slack_quadratic_weight"] = cp.Parameter(
+                nonneg=True, name="slack_quadratic_weight", value=self.slack_quadratic_weight
+            )
+        for name, pair in (("u", self.u_bounds), ("x", self.x_bounds)):
+            for side, value in zip(("min", "max"), pair or (), strict=False):
+                if math.isfinite(value):
+                    p[f"{name}_{side}"] = cp.Parameter(name=f"{name}_{side}", value=value)
+        if self.du_max is not None:
+            p["du_max"] = cp.Parameter(nonneg=True, name="du_max", value=self.du_max)
+        if formulation == "sparse":
+            if self.x_bounds is not None:
+                p["S"] = cp.Parameter(n, name="S", value=self._S)
+            self.problem = sparse_problem(self)
+        else:
+            self.problem = condensed_problem(self)
+
+    # -- solving ----------------------------------------------------------------------------
+    def solve(self, x0, positions, u_prev: float = 0.0, fast: bool = False) -> MMPCSolution:
+        r"""Solve the MMPC problem from modal state ``x0`` with the actuator at ``positions``.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,)
+            Measured modal state :math:`x(\iota)`.
+        positions : float or array_like, shape (N,)
+            Actuator position, or one position :math:`q_i` per step of the horizon (the
+            actuator may move inside the horizon). Each in :math:`[0, l]`.
+        u_prev : float
+            The input applied in the previous step, for :math:`\Delta u_0`. Default 0.
+        fast : bool
+            Only for ``formulation="condensed"``: skip CVXPY and hand the dense QP to
+            DAQP's model object, set up once per actuator path and hot-started from the
+            previous active set; the answer is kept only if it passes the KKT check of
+            :mod:`workbench.mmpc_fast`, else the certified solve decides.
+            ``benchmarks/mmpc_solve.py`` measures every path.
+
+        Returns
+        -------
+        MMPCSolution
+            Never raises for an infeasible problem; see :meth:`MMPCSolution.raise_for_status`.
+        """
+        start = time.perf_counter()
+        x0 = self._check_x0(x0)
+        q, key = self._check_positions(positions)
+        u_prev = check.real_number("u_prev", u_prev)
+        if not math.isfinite(u_prev):
+            raise ValueError(f"u_prev must be finite, got {u_prev!r}")
+        if not isinstance(fast, bool | np.bool_):
+            raise TypeError(f"fast must be True or False, got {fast!r}")
+        if fast and self.formulation != "condensed":
+            raise ValueError("fast=True needs formulation='condensed'")
+        if fast:
+            result = self._solve_fast(x0, q, key, u_prev)
+        else:
+            result = self._solve_cvxpy(x0, q, key, u_prev)
+            if self.formulation == "condensed" and result.status == cp.OPTIMAL:
+                result = self._checked(result, x0, q, key, u_prev)
+        if result.status in UNCERTIFIED and self._certifier is not None:
+            result = self._certified(x0, q, u_prev)
+        return self._solution(result, q, start)
+
+    def _solution(self, r: _Result, q, start) -> MMPCSolution:
+        status, note = r.status, r.note
+        # lazy states are proven finite by the fast path (see _solve_fast)
+        x = None if isinstance(r.x, LazyStates) else r.x
+        if status == cp.OPTIMAL and not all_finite(r.u, x, r.slack, r.cost):
+            status, note = cp.SOLVER_ERROR, "the plan has non-finite numbers"
+        ok = status == cp.OPTIMAL
+        return MMPCSolution(
+            u=r.u if ok else None,
+            _x=r.x if ok else None,
+            slack=r.slack if ok else None,
+            _S=self._S if ok and self.constraint_point is not None else None,
+            cost=float(r.cost) if ok else math.inf,
+            status=status,
+            solve_time=time.perf_counter() - start,
+            solver_time=r.solver_time,
+            positions=q,
+            dt=self.model.dt,
+            u_bounds=self.u_bounds,
+            x_bounds=self.x_bounds,
+            hint="" if ok else self._hint(q, status, note),
+            fallback=r.fallback,
+        )
+
+    def _solve_cvxpy(self, x0, q, key, u_prev) -> _Result:
+        """Set the parameters and solve ``self.problem`` through CVXPY."""
+        p = self.parameters
+        p["u_prev"].value = u_prev
+        if self.formulation == "sparse":
+            p["x0"].value = x0
+            Bd = self.model.B(q)
+            for b, Bk in zip(self.block_slices, self.B_blocks, strict=True):
+                Bk.value = Bd[:, b]
+        else:
+            data = self._path(q, key)["data"]
+            values = data.cvxpy_values(x0, u_prev)
+            if not all_finite(*values.values()):
+                return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
+            for name, value in values.items():
+                p[name].value = value
+        self._error = ""
+        try:
+            self.problem.solve(
+                solver=self.solver,
+                canon_backend=CANON_BACKEND,
+                **_SOLVE_KW.get(self.solver, {}),
+                **self.solver_opts,
+            )
+            status = str(self.problem.status)
+        except Exception as err:  # a solver or its interface failed: report, don't crash
+            status, self._error = cp.SOLVER_ERROR, f"{type(err).__name__}: {err}"
+        stats = self.problem.solver_stats
+        t = getattr(stats, "solve_time", None) if stats is not None else None
+        solver_time = float(t) if t is not None else math.nan
+        if status != cp.OPTIMAL:
+            return _Result(status, solver_time=solver_time)
+        eps = self.variables.get("epsilon")
+        # the solver meets ε >= 0 to its tolerance; report the slack as nonnegative
+        slack = np.zeros(self.horizon) if eps is None else np.maximum(eps.value, 0.0)
+        if self.formulation == "sparse":
+            u = np.array(self.variables["u"].value, dtype=float)
+            x = np.array(self.variables["x"].value, dtype=float)
+        else:
+            c = np.array(self.variables["c"].value, dtype=float)
+            u, x = values["t"] + data.pred.T @ c, data.pred.predict(x0, c)
+        return _Result(status, u, x, slack, float(self.problem.value), solver_time)
+
+    def _solve_fast(self, x0, q, key, u_prev) -> _Result:
+        r"""The dense QP straight to DAQP, accepted only with a KKT certificate.
+
+        Everything that depends only on the actuator path (the affine maps of the QP's
+        vectors, DAQP's model, the stacked rows :math:`[H; A; T\,0]`) is made once per
+        path; a re-solve is a few matrix-vector products, the DAQP call and the check.
+        The predicted states are left to :class:`~workbench.mmpc_solution.LazyStates`
+        when a bound proves them finite, else computed and checked here.
+        """
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is checked below
+            return self._fast_plan(x0, q, key, u_prev)
+
+    def _fast_plan(self, x0, q, key, u_prev) -> _Result:
+        entry = self._path(q, key)
+        data = entry["data"]
+        f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds())
+        if not finite:
+            return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
+        if entry.get("daqp") is None:
+            entry["daqp"] = DaqpPath(data, self.solver_opts if self.solver == "DAQP" else None)
+        z, lam, flag, solver_time, lo, hi = entry["daqp"].solve(f, bl, bu)
+        if flag == DAQP_INFEASIBLE:
+            return _Result(cp.INFEASIBLE, solver_time=solver_time)
+        if flag not in DAQP_OPTIMAL:
+            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
+        nz, N = data.nz, self.horizon
+        Hz, Az, Tc = data.products(z)  # a non-finite number fails the check
+        cost = float(0.5 * (z @ Hz) + f @ z + const)
+        rows = np.concatenate([z, Az])
+        ATlam = data.transposed_product(lam[nz:])
+        if not certify(data.H, f, data.A, lo, hi, z, lam, cost, Hz, rows, ATlam).ok:
+            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
+        c = z[:N]
+        slack = np.maximum(z[N:], 0.0) if data.soft else np.zeros(N)
+        pred = data.pred
+        u = pred.Ux @ x0
+        u += Tc
+        # x = [Φ Γ](x0, c) from the kept state map: |x_k| <= state_gain max(|x0|, |c|)
+        # and |S x_k| <= ‖S‖_1 max|x_k|, so far from overflow the states are finite and
+        # are computed only if asked for (step by step, without the map: computed now)
+        size = max(float(np.abs(x0).max()), float(np.abs(c).max()))
+        if pred.states is not None and pred.state_gain * self._S_norm * size < _SAFE:
+            x = LazyStates(partial(pred.predict, x0.copy(), c))
+        else:
+            x = pred.predict(x0, c)
+            if not all_finite(x, x.T @ self._S if self.constraint_point is not None else None):
+                return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
+        return _Result(cp.OPTIMAL, u, x, slack, cost, solver_time)
+
+    def _checked(self, result: _Result, x0, q, key, u_prev) -> _Result:
+        r"""The condensed problem's answer through CVXPY, kept only if it is optimal.
+
+        CVXPY hands back no multipliers in the QP's own form, so the check is against
+        the optimum :math:`J^\star` that the fast path certifies by its KKT check: the
+        answer's cost must lie within :data:`CVXPY_COST_TOLERANCE` of it, on either
+        side (a cost below :math:`J^\star` means an infeasible point). Otherwise the
+        status is a solver error and the certified solve decides.
+        """
+        best = self._solve_fast(x0, q, key, u_prev)
+        rel, floor = CVXPY_COST_TOLERANCE
+        if best.status == cp.OPTIMAL and abs(result.cost - best.cost) <= (
+            rel * abs(best.cost) + floor
+        ):
+            return result
+        return _Result(
+            cp.SOLVER_ERROR, solver_time=result.solver_time,
+            note=f"{self.solver} through CVXPY returned cost {result.cost:.9g}, but the "
+            "KKT-certified optimum " + (f"is {best.cost:.9g}" if best.status == cp.OPTIMAL
+                                        else f"was not found ({best.status})"),
+        )  # fmt: skip
+
+    def _certified(self, x0, q, u_prev) -> _Result:
+        """The certified solve: the sparse problem, Clarabel at :data:`CERTIFIER_OPTS`."""
+        self.fallbacks += 1
+        sol = self._certifier.solve(x0, q, u_prev)
+        return _Result(
+            sol.status, sol.u, sol.x, sol.slack, sol.cost, sol.solver_time, True,
+            "the certified solve (sparse, Clarabel) found no optimum either",
+        )  # fmt: skip
+
+    @cached_property
+    def _certifier(self) -> MMPCProblem | None:
+        """The sparse problem with Clarabel at tight tolerances (None if that is this one)."""
+        if self.formulation == "sparse" and self.solver == "CLARABEL":
+            return None
+        # the current weights and bounds: the arguments build_mmpc checked, as changed since
+        now = {k: getattr(self, k) for k in _WEIGHTS + ("u_bounds", "x_bounds", "du_max")}
+        settings = dataclasses.replace(self.settings, **now)
+        return MMPCProblem(
+            self.model, self.horizon, settings, "sparse", "CLARABEL", CERTIFIER_OPTS
+        )
+
+    def compile(self) -> float:
+        """Compile the problem for its solver now; return the seconds CVXPY took."""
+        self.problem.get_problem_data(self.solver, canon_backend=CANON_BACKEND)
+        return float(self.problem.compilation_time)
+
+    def condensed_qp(self, x0, positions, u_prev: float = 0.0) -> CondensedQP:
+        r"""The condensed problem as a dense QP in :math:`z = (c, \epsilon)`, for any solver.
+
+        See :class:`~workbench.mmpc_condensed.CondensedData`; the plan of a point ``z`` is
+        ``qp.u_of(z)``. Needs ``formulation="condensed"``.
+        """
+        if self.formulation != "condensed":
+            raise ValueError("condensed_qp needs formulation='condensed'")
+        x0 = self._check_x0(x0)
+        q, key = self._check_positions(positions)
+        u_prev = check.finite("u_prev", check.real_number("u_prev", u_prev))
+        return self._path(q, key)["data"].qp(x0, u_prev, self._bounds())
+
+    def update(
+        self,
+        *,
+        Q: float | None = None,
+        R: float | None = None,
+        slack_weight: float | None = None,
+        slack_quadratic_weight: float | None = None,
+        du_weight: float | None = None,
+        u_bounds: tuple[float, float] | None = None,
+        x_bounds: tuple[float, float] | None = None,
+        du_max: float | None = None,
+    ) -> MMPCProblem:
+        """Change weights or bounds without recompiling (for sliders). Returns ``self``.
+
+        Only values change: a bound side that was infinite (or absent) at build time
+        stays so; to change the structure, build a new problem. New weights drop the
+        cached condensed data (the feedback and the Hessian depend on them).
+        """
+        p, new = self.parameters, {}
+        checks = {
+            "Q": (Q, check.nonnegative), "R": (R, check.positive),
+            "du_weight": (du_weight, check.nonnegative),
+            "slack_weight": (slack_weight, check.positive),
+            "slack_quadratic_weight": (slack_quadratic_weight, check.nonnegative),
+        }  # fmt: skip
+        for name, (value, rule) in checks.items():
+            if value is not None:
+                new[name] = rule(name, check.real_number(name, value))
+                if name.startswith("slack") and name not in p:
+                    raise ValueError(f"{name}: this problem has no soft point constraint")
+        if du_max is not None:
+            value = check.positive("du_max", check.real_number("du_max", du_max))
+            if "du_max" not in p:
+                raise ValueError("du_max: this problem was built without a Δu limit")
+            new["du_max"] = value
+        for name, old, pair in (("u", self.u_bounds, u_bounds), ("x", self.x_bounds, x_bounds)):
+            if pair is None:
+                continue
+            pair = check.bounds(f"{name}_bounds", pair)
+            if old is None or [math.isfinite(v) for v in pair] != [math.isfinite(v) for v in old]:
+                raise ValueError(
+                    f"{name}_bounds: which sides are finite is fixed at build time "
+                    f"(built with {old!r}); build a new problem to change it"
+                )
+            new[f"{name}_bounds"] = pair
+        for name, value in new.items():  # all checked: now apply
+            setattr(self, name, value)
+            if name in p:
+                p[name].value = value
+            if name.endswith("_bounds"):
+                for side, v in zip(("min", "max"), value, strict=True):
+                    if math.isfinite(v):
+                        p[f"{name[0]}_{side}"].value = v
+        if new.keys() & set(_WEIGHTS):
+            self._paths.clear()
+        if new and "_certifier" in self.__dict__ and self._certifier is not None:
+            self._certifier.update(**new)
+        return self
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _bounds(self) -> dict:
+        return {"u_bounds": self.u_bounds, "x_bounds": self.x_bounds, "du_max": self.du_max}
+
+    def _path(self, q: np.ndarray, key: bytes) -> dict:
+        """The condensed data of the path ``q``, cached (LRU) for recent actuator paths.
+
+        The activation policy scores the same few candidate paths at every decision, so
+        most of its solves are a lookup, a hot-started DAQP call and the KKT check.
+        """
+        entry = self._paths.get(key)
+        if entry is None:
+            entry = {"data": path_data(self, q)}
+            while len(self._paths) >= self._cache_size:
+                self._paths.popitem(last=False)
+            self._paths[key] = entry
+        else:
+            self._paths.move_to_end(key)  # most recent last
+        return entry
+
+    @cached_property
+    def _S(self) -> np.ndarray:
+        return self.model.point_functional(self.constraint_point)
+
+    @cached_property
+    def _S_norm(self) -> float:
+        r""":math:`1 + \|S\|_1`, the bound of the point values per unit state."""
+        if self.constraint_point is None:
+            return 1.0
+        return 1.0 + float(np.abs(self._S).sum())
+
+    def _check_x0(self, x0) -> np.ndarray:
+        return checks.state(self, x0)
+
+    def _check_positions(self, positions) -> tuple[np.ndarray, bytes]:
+        """Positions as an (N,) array and its cache key; checked unless already cached."""
+        return checks.positions(self, positions)
+
+    def _hint(self, q: np.ndarray, status: str, note: str = "") -> str:
+        return checks.hint(self, q, status, note)
+
+
+#: States below this bound in magnitude are finite with margin (see ``_solve_fast``).
+_SAFE = 1e300
+_WEIGHTS = ("Q", "R", "du_weight", "slack_weight", "slack_quadratic_weight")
+_OVERFLOW = (
+    "the problem data overflow (x0 or u_prev too large for floating point); the optimum "
+    "cannot be represented"
+)

@@ -1,0 +1,160 @@
+r"""The readable MMPC problem (26), (28), (29a)–(29f): states as variables, as printed.
+
+This is the formulation students read, and the truth every faster path is tested
+against. Each line of the problem below is one line of :func:`sparse_problem`:
+
+.. math::
+
+    \begin{aligned}
+    \min_{x,\,u,\,\epsilon}\quad
+      & \sum_{i=0}^{N-1} \Big[ Q \sum_{n \in \mathcal{I}} x_{n,i}^2 + R\, u_i^2 \Big]
+        + Q\, x_N^T P_f\, x_N
+        + P \sum_{i=0}^{N} \Delta u_i^2
+        + \sum_{i=1}^{N} \big(\rho\, \epsilon_i + \sigma \epsilon_i^2\big)
+        && \text{(25), (26), (28)} \\
+    \text{s.t.}\quad
+      & x_0 = x(\iota) && \\
+      & x_{s,i+1} = \tilde{A}_s x_{s,i} + \tilde{B}_s(q_i)\, u_i,
+        \quad i = 0, \dots, N-1 && \text{(29a)} \\
+      & x_{f,i+1} = \tilde{A}_f x_{f,i} + \tilde{B}_f(q_i)\, u_i,
+        \quad i = 0, \dots, N-1 && \text{(29b)} \\
+      & \Delta u_i = u_i - u_{i-1},\ u_{-1} = u_{prev},\ u_N = 0,
+        \quad i = 0, \dots, N && \text{(25)} \\
+      & u_{min} \le u_i \le u_{max}, \quad i = 0, \dots, N-1 && \text{(29c)} \\
+      & |\Delta u_i| \le \Delta u_{max}, \quad i = 0, \dots, N && \text{(26)} \\
+      & \tilde{S} x_i \le x^{max} + \epsilon_i,
+        \quad i = 1, \dots, N && \text{(29d)} \\
+      & -\tilde{S} x_i \le -x^{min} + \epsilon_i,
+        \quad \epsilon_i \ge 0, \quad i = 1, \dots, N && \text{(29e)} \\
+      & x_{us}(N) = x_{s,N} = 0 && \text{(29f)}
+    \end{aligned}
+
+(29d)–(29e) print :math:`\tilde S_s x_s \le x^{max} - \tilde S_f x_f + \epsilon`; moving
+the fast part to the left gives :math:`\tilde S x_i` with :math:`\tilde S = (\tilde S_s,
+\tilde S_f)` the point functional at :math:`\zeta_c`.
+"""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+
+from workbench.modal.dynamics import dynamics_constraints
+from workbench.modal.galerkin import ModalModel
+
+#: Largest number of entries of one block of per-step input vectors, see :func:`blocks`.
+B_BLOCK_ENTRIES = 750
+
+
+def terminal_weights(model: ModalModel) -> np.ndarray:
+    r"""Diagonal of the exact terminal cost of the stable modes, per unit of Q, shape (n,).
+
+    With :math:`u = 0` from step :math:`N` on, a stable mode evolves as
+    :math:`x_{n,N+k} = a_n^k x_{n,N}` with :math:`a_n = e^{\lambda_n h}`, so the tail of
+    the stage cost :math:`\|x_i\|^2` from :math:`i = N` on is
+
+    .. math::
+
+        \sum_{k=0}^{\infty} a_n^{2k} x_{n,N}^2 = \frac{x_{n,N}^2}{1 - a_n^2},
+
+    the diagonal solution :math:`P_f = A^T P_f A + I` of the discrete Lyapunov equation.
+    The tail starts at :math:`i = N` because the stage sum (28) stops at :math:`N - 1`.
+    The slow modes get 0: they are zero at :math:`N` by (29f) and stay there.
+    """
+    w = np.zeros(model.n_modes)
+    a = model.A[model.fast]
+    w[model.fast] = 1.0 / (1.0 - a * a)
+    return w
+
+
+def blocks(horizon: int, n_modes: int) -> list[slice]:
+    """Step ranges of the blocks of per-step input vectors (one block for N·n ≤ 750).
+
+    CVXPY's first DPP compile of an elementwise parameter × variable product grows with
+    the square of the parameter's size; blocks of at most 750 entries keep it linear in N.
+    """
+    size = max(1, B_BLOCK_ENTRIES // n_modes)
+    return [slice(k, min(k + size, horizon)) for k in range(0, horizon, size)]
+
+
+def input_constraints(p: dict, u, du) -> list[cp.Constraint]:
+    """(29c) hard input bounds and the optional Δu limit of (26) on the expressions u, Δu."""
+    out = []
+    if "u_min" in p:
+        out.append(p["u_min"] <= u)  # (29c)
+    if "u_max" in p:
+        out.append(u <= p["u_max"])  # (29c)
+    if "du_max" in p:
+        out.append(cp.abs(du) <= p["du_max"])  # (26): |Δu_i| <= Δu_max
+    return out
+
+
+def point_constraints(mpc, Sx: cp.Expression, constraints: list) -> cp.Expression:
+    """Append (29d)-(29e) on the point values ``Sx``; return the slack penalty (26).
+
+    Sets ``mpc.point_constraints`` and, for a soft constraint, ``variables["epsilon"]``.
+    """
+    p = mpc.parameters
+    if mpc.soft:
+        eps = cp.Variable(mpc.horizon, nonneg=True, name="epsilon")
+        mpc.variables["epsilon"] = eps
+        rho, sigma = p["slack_weight"], p["slack_quadratic_weight"]
+        penalty = rho * cp.sum(eps) + sigma * cp.sum_squares(eps)  # (26), made exact
+    else:
+        eps, penalty = 0.0, cp.Constant(0.0)
+    rows = []
+    if "x_max" in p:
+        rows.append(Sx <= p["x_max"] + eps)  # (29d)
+    if "x_min" in p:
+        rows.append(-Sx <= -p["x_min"] + eps)  # (29e)
+    mpc.point_constraints = rows
+    constraints += rows
+    return penalty
+
+
+def sparse_problem(mpc) -> cp.Problem:
+    r"""Build the problem of the module docstring for the :class:`~workbench.mmpc.MMPCProblem`
+    ``mpc``, with its parameters ``mpc.parameters``; sets ``mpc.variables`` and the
+    blocks ``mpc.B_blocks`` of the per-step input vectors :math:`\tilde B(q_i)`."""
+    model, N, p = mpc.model, mpc.horizon, mpc.parameters
+    n, slow, fast = model.n_modes, model.slow, model.fast
+    x = cp.Variable((n, N + 1), name="x")  # x(ι+i|ι), i = 0..N
+    u = cp.Variable(N, name="u")  # u(ι+i|ι), i = 0..N-1
+    du = cp.Variable(N + 1, name="du")  # Δu(ι+i|ι), i = 0..N
+    mpc.variables = {"x": x, "u": u, "du": du}
+    mpc.block_slices = blocks(N, n)
+    mpc.B_blocks = [
+        cp.Parameter(
+            (n, b.stop - b.start),
+            name="B" if len(mpc.block_slices) == 1 else f"B_{k}",
+            value=np.zeros((n, b.stop - b.start)),
+        )
+        for k, b in enumerate(mpc.block_slices)
+    ]
+    for Bk in mpc.B_blocks:
+        p[Bk.name()] = Bk
+    Q, R, P = p["Q"], p["R"], p["du_weight"]
+    w_f = np.sqrt(mpc.terminal[fast])
+
+    # (25), (26), (28): stage cost i = 0..N-1 on the modes I, exact tail Q x_N^T P_f x_N,
+    # input weight, Δu weight P; the slack penalty is added with (29d)-(29e) below
+    stage = cp.sum_squares(x[mpc.cost_rows, :N])
+    if mpc.cost_modes == "all":
+        stage = stage + cp.sum_squares(cp.multiply(w_f, x[fast, N]))
+    objective = Q * stage + R * cp.sum_squares(u) + P * cp.sum_squares(du)
+
+    constraints = [x[:, 0] == p["x0"]]  # x_0 = x(ι), the measured modal state
+    # (29a)-(29b): x_{i+1} = Ã x_i + B̃(q_i) u_i, slow and fast modes, i = 0..N-1
+    for b, Bk in zip(mpc.block_slices, mpc.B_blocks, strict=True):
+        constraints += dynamics_constraints(model, x[:, b.start : b.stop + 1], u[b], Bk)
+    # (25): Δu_i = u_i - u_{i-1}, with u_{-1} = u_prev and u_N = 0
+    constraints += [du == cp.hstack([u, 0.0]) - cp.hstack([p["u_prev"], u])]
+    # (29c) and (26): u_min <= u_i <= u_max, |Δu_i| <= Δu_max
+    constraints += input_constraints(p, u, du)
+    # (29d)-(29e): S x_i <= x_max + ε_i, -S x_i <= -x_min + ε_i, i = 1..N
+    if mpc.x_bounds is not None:
+        objective = objective + point_constraints(mpc, p["S"] @ x[:, 1:], constraints)
+    # (29f): x_us(N) = 0, the unstable modes vanish at the end of the horizon
+    if model.n_unstable:
+        constraints += [x[slow, N] == 0]
+    return cp.Problem(cp.Minimize(objective), constraints)

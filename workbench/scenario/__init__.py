@@ -1,0 +1,29 @@
+"""The study's inputs: the :class:`Scenario`, its TOML file and its command-line help (§III).
+
+* :mod:`~workbench.scenario.definition` — :class:`Scenario`, :func:`paper_scenario`,
+  :func:`load_scenario`, and which fields feed which built object (:data:`IGNORED_BY`);
+* :mod:`~workbench.scenario.help` — each field's help text.
+
+It imports the constants of :mod:`workbench.mpc`, :mod:`workbench.loop`,
+:mod:`workbench.plant`, :mod:`workbench.modal` and :mod:`workbench.core`.
+"""
+
+from workbench.scenario.definition import (
+    IGNORED_BY,
+    SCORE_FIELDS,
+    Scenario,
+    load_scenario,
+    paper_scenario,
+    scenario_from_dict,
+)
+from workbench.scenario.help import FIELD_HELP
+
+__all__ = [
+    "IGNORED_BY",
+    "SCORE_FIELDS",
+    "FIELD_HELP",
+    "Scenario",
+    "load_scenario",
+    "paper_scenario",
+    "scenario_from_dict",
+]

@@ -1,0 +1,11 @@
+"""Parameter sweeps of the study: a grid of scenarios on Dask, rows in parquet.
+
+* :mod:`~workbench.sweeps.runner` — :func:`sweep`, the plan, the row store;
+* :mod:`~workbench.sweeps.worker` — one task on a worker, with its cache of built objects.
+
+It imports :mod:`workbench.policy` and the subpackages below it.
+"""
+
+from workbench.sweeps.runner import COLUMNS, benefit_of_moving, check_grid, plan, sweep
+
+__all__ = ["COLUMNS", "benefit_of_moving", "check_grid", "plan", "sweep"]
