@@ -2,21 +2,25 @@
 
     python assignments/build.py a_dmoc dist/a_dmoc
 
-1. builds the workbench wheel from this checkout (``pip wheel --no-deps``) into the
-   assignment's folder, where the master's ``files:`` list picks it up;
-2. writes the assignment's ``requirements.txt``: the workbench's runtime dependencies
-   pinned to the versions of this Python environment (the one the tests pass in), and
-   the wheel at :data:`CONTAINER_WHEELS` (below);
-3. runs ``otter assign`` on the master, which writes ``DIST/student`` and
-   ``DIST/autograder`` and grades the solutions (it fails unless they score full marks);
-4. puts the wheel into the autograder zip where both containers find it before they
+1. copies the assignment's folder into a staging folder under ``DIST`` (the repository
+   is never written: every file the build makes is under ``DIST``);
+2. builds the workbench wheel from this checkout (``pip wheel --no-deps``) into the
+   staging folder, where the master's ``files:`` list picks it up;
+3. writes there the assignment's ``requirements.txt``: the workbench's runtime
+   dependencies pinned to the versions of this Python environment (the one the tests pass
+   in), and the wheel at :data:`CONTAINER_WHEELS` (below); and the students'
+   ``student-requirements.txt``: the same pins, the wheel, otter-grader, and JupyterLab
+   with a Python kernel (:data:`STUDENT_TOOLS`), so that the documented
+   ``pip install -r student-requirements.txt`` gives a set-up that opens the notebook;
+4. runs ``otter assign`` on the staged master, which writes ``DIST/student`` and
+   ``DIST/autograder`` and grades the solutions (it fails unless they score full marks),
+   then removes the staging folder;
+5. puts the wheel into the autograder zip where both containers find it before they
    create the grading environment (:func:`place_wheel`).
 
 The zip's ``environment.yml`` then holds otter-grader, the pins and the wheel, so
 ``otter grade`` (Docker) and Gradescope can build a grading image without this
-repository. The wheel and ``requirements.txt`` are build products (not committed).
-Students get the wheel and ``student-requirements.txt`` (the same pins, the wheel beside
-it) in their folder.
+repository. Students get the wheel and ``student-requirements.txt`` in their folder.
 
 **Where the wheel goes.** Both containers create the environment by running the zip's
 ``setup.sh`` in ``/autograder/source``, but with different parts of the zip there:
@@ -43,6 +47,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import tomllib
 import zipfile
 from pathlib import Path
 
@@ -57,6 +62,13 @@ CONTAINER_WHEELS = f"/autograder/source/{WHEELS}"
 
 #: assignment folder -> master notebook
 MASTERS = {"a_dmoc": "dmoc.ipynb", "b_modal": "modal.ipynb", "c_mpc": "mpc.ipynb"}
+#: What students need besides the workbench to follow the student instructions: open the
+#: notebook (JupyterLab), run it (a Python kernel) and check their answers (otter-grader).
+#: Pinned, like the workbench's dependencies, to the versions of this environment.
+STUDENT_TOOLS = ("otter-grader", "jupyterlab", "ipykernel")
+#: Build products in an assignment's folder that a staged copy leaves out (older
+#: checkouts wrote them there).
+PRODUCTS = ("workbench-*.whl", "requirements.txt", "student-requirements.txt")
 
 
 def build_wheel(dest: Path) -> Path:
@@ -73,11 +85,15 @@ def build_wheel(dest: Path) -> Path:
 
 
 def pinned_dependencies() -> list[str]:
-    """The workbench's runtime requirements, ``name==version`` as installed here."""
+    """The workbench's runtime requirements, ``name==version`` as installed here.
+
+    The names are this checkout's (``pyproject.toml``, the wheel's), not those of the
+    installed workbench's metadata, which an editable install leaves as they were when it
+    was made. Extras (the sweeps, the notebooks) are not pinned: no assignment uses them.
+    """
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     pins = []
-    for req in md.requires("workbench") or []:
-        if "extra ==" in req:
-            continue  # test-only
+    for req in project["dependencies"]:
         name = re.match(r"[A-Za-z0-9_.-]+", req).group(0)
         pins.append(f"{name}=={md.version(name)}")
     return sorted(pins, key=str.lower)
@@ -89,9 +105,10 @@ def write_requirements(folder: Path, wheel: Path) -> None:
     (folder / "requirements.txt").write_text(
         f"{head}{pins}\n{CONTAINER_WHEELS}/{wheel.name}\n", encoding="utf-8"
     )
+    tools = "\n".join(f"{name}=={md.version(name)}" for name in STUDENT_TOOLS)
     (folder / "student-requirements.txt").write_text(
         f"{head}# In the assignment folder: pip install -r student-requirements.txt\n"
-        f"{pins}\n./{wheel.name}\notter-grader=={md.version('otter-grader')}\n",
+        f"{pins}\n./{wheel.name}\n# to open, run and check the notebook\n{tools}\n",
         encoding="utf-8",
     )
 
@@ -104,24 +121,33 @@ def build(folder: str, dist: Path, wheel: Path | None = None, run_tests: bool = 
     """
     if folder not in MASTERS:
         raise SystemExit(f"unknown assignment {folder!r}; choose one of {sorted(MASTERS)}")
-    here = ASSIGNMENTS / folder
-    if wheel is None:
-        wheel = build_wheel(here)
-    elif wheel.parent != here:
-        for old in here.glob("workbench-*.whl"):
-            old.unlink()
-        shutil.copyfile(wheel, here / wheel.name)
-    write_requirements(here, wheel)
+    dist = Path(dist).resolve()
+    dist.mkdir(parents=True, exist_ok=True)
+    # the master and its files, staged under dist: the repository is never written
+    with tempfile.TemporaryDirectory(prefix=".source-", dir=dist) as staging:
+        here = Path(staging) / folder
+        shutil.copytree(ASSIGNMENTS / folder, here, ignore=shutil.ignore_patterns(*PRODUCTS))
+        if wheel is None:
+            wheel = build_wheel(here)
+        else:
+            shutil.copyfile(wheel, here / wheel.name)
+            wheel = here / wheel.name
+        write_requirements(here, wheel)
+        assign(here / MASTERS[folder], dist, run_tests)
+        for zip_path in (dist / "autograder").glob("*-autograder_*.zip"):
+            place_wheel(zip_path, wheel)
+
+
+def assign(master: Path, dist: Path, run_tests: bool) -> None:
+    """Run ``otter assign`` on ``master``, writing ``dist/student`` and ``dist/autograder``."""
     # the start-up of the grading children (kernel_site/sitecustomize.py) for otter assign
     # and its kernel too: it skips imports no step uses (seconds of CPU per process)
     path = os.pathsep.join(filter(None, [str(KERNEL_SITE), os.environ.get("PYTHONPATH")]))
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=path)
-    cmd = [sys.executable, "-m", "otter", "assign", str(here / MASTERS[folder]), str(dist)]
+    cmd = [sys.executable, "-m", "otter", "assign", str(master), str(dist)]
     if not run_tests:
         cmd.append("--no-run-tests")
     subprocess.run(cmd, check=True, env=env)
-    for zip_path in (dist / "autograder").glob("*-autograder_*.zip"):
-        place_wheel(zip_path, wheel)
 
 
 def place_wheel(zip_path: Path, wheel: Path) -> None:
