@@ -71,17 +71,32 @@ def _stamp(level: str) -> Path:
 
 
 def _packages(level: str) -> list[str]:
-    """The requirement names ``level`` adds to the one below it, from pyproject.toml."""
+    """The requirement names ``level`` adds to the one below it, from pyproject.toml.
+
+    An extra that names another (``workbench[sweeps]``) adds that one's names too, unless
+    a lower level has them already.
+    """
     import re
     import tomllib
 
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
-    if level == "runtime":
-        reqs = project["dependencies"]
-    else:
-        reqs = project["optional-dependencies"][level]
-    names = [re.split(r"[\s<>=!~;\[]", r, maxsplit=1)[0] for r in reqs]
-    return [n for n in names if n != "workbench"]
+    extras = project["optional-dependencies"]
+    below = {n for lv in LEVELS[: LEVELS.index(level)] for n in _packages(lv)}
+
+    def names(reqs: list[str]) -> list[str]:
+        out = []
+        for r in reqs:
+            name = re.split(r"[\s<>=!~;\[]", r, maxsplit=1)[0]
+            if name != "workbench":
+                out.append(name)
+            elif level != "runtime":  # workbench[a,b]: the extras it names
+                for extra in re.findall(r"\[(.*)\]", r)[0].split(","):
+                    if extra.strip() not in LEVELS:
+                        out += names(extras[extra.strip()])
+        return out
+
+    reqs = project["dependencies"] if level == "runtime" else extras[level]
+    return [n for n in dict.fromkeys(names(reqs)) if n not in below]
 
 
 def ensure_venv(level: str) -> None:

@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import hashlib
+import importlib.util
 import itertools
 import json
 import math
@@ -64,6 +65,21 @@ CONSOLIDATE_EVERY = 1000
 
 
 # -- the grid ---------------------------------------------------------------------------
+#: The packages of the ``sweeps`` extra (``pip install "workbench[sweeps]"``): tasks on
+#: Dask, rows in pandas, results in parquet. The paper's study needs none of them.
+SWEEP_STACK = ("dask", "distributed", "pandas", "pyarrow")
+
+
+def require_sweep_stack() -> None:
+    """Raise an ImportError that names the ``sweeps`` extra if a package of it is missing."""
+    missing = [name for name in SWEEP_STACK if importlib.util.find_spec(name) is None]
+    if missing:
+        raise ImportError(
+            f"parameter sweeps need the 'sweeps' extra, which is not installed (missing: "
+            f'{", ".join(missing)}); install it with: pip install "workbench[sweeps]"'
+        )
+
+
 def _plain(value):
     """numpy scalars to Python numbers, sequences to tuples (hashable, JSON-able)."""
     if isinstance(value, np.generic):
@@ -404,6 +420,7 @@ def sweep(
         ``steps`` or ``policies``. Invalid *values* do not raise: their rows have
         ``status="invalid"`` and the reason in ``message``.
     """
+    require_sweep_stack()
     import pandas as pd
 
     checked = check_grid(grid)

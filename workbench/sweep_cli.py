@@ -33,7 +33,15 @@ import numpy as np
 
 from . import __version__
 from .scenario import Scenario, load_scenario, paper_scenario
-from .sweep import POLICIES, RowStore, check_grid, plan, sweep, write_atomic
+from .sweep import (
+    POLICIES,
+    RowStore,
+    check_grid,
+    plan,
+    require_sweep_stack,
+    sweep,
+    write_atomic,
+)
 
 _PROTOCOLS = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
 
@@ -188,8 +196,9 @@ def _metadata(base: Scenario, grid, policies, args, df=None) -> str:
 def main(args: argparse.Namespace) -> int:
     """Run the ``sweep`` subcommand; return the exit status."""
     try:
+        require_sweep_stack()
         base, grid, policies = _check(args)
-    except (ValueError, TypeError) as err:
+    except (ValueError, TypeError, ImportError) as err:
         return _fail(str(err))
     client = args.scheduler  # None: a local cluster of --workers processes
     if client is not None and client != "synchronous":
