@@ -34,7 +34,14 @@ import numpy as np
 from workbench import __version__
 from workbench.policy.switching import POLICIES
 from workbench.scenario.definition import Scenario, load_scenario, paper_scenario
-from workbench.sweeps.runner import RowStore, check_grid, plan, sweep, write_atomic
+from workbench.sweeps.runner import (
+    RowStore,
+    check_grid,
+    plan,
+    require_sweep_stack,
+    sweep,
+    write_atomic,
+)
 
 _PROTOCOLS = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
 
@@ -189,8 +196,9 @@ def _metadata(base: Scenario, grid, policies, args, df=None) -> str:
 def main(args: argparse.Namespace) -> int:
     """Run the ``sweep`` subcommand; return the exit status."""
     try:
+        require_sweep_stack()
         base, grid, policies = _check(args)
-    except (ValueError, TypeError) as err:
+    except (ValueError, TypeError, ImportError) as err:
         return _fail(str(err))
     client = args.scheduler  # None: a local cluster of --workers processes
     if client is not None and client != "synchronous":
