@@ -21,7 +21,7 @@ from workbench.mpc.build import (
 )
 from workbench.mpc.problem import MMPCProblem, MMPCSettings
 from workbench.mpc.solution import MMPCSolution
-from workbench.mpc.sparse import terminal_weights
+from workbench.mpc.sparse import SparseMMPC, sparse_mmpc, terminal_weights
 
 __all__ = [
     "COST_MODES",
@@ -32,6 +32,8 @@ __all__ = [
     "MMPCProblem",
     "MMPCSettings",
     "MMPCSolution",
+    "SparseMMPC",
     "build_mmpc",
+    "sparse_mmpc",
     "terminal_weights",
 ]

@@ -2,24 +2,24 @@ r"""Modal model predictive control with slack-softened point-state constraints (
 
 :func:`build_mmpc` builds the finite-horizon problem (26), (28), (29a)–(29f) of the paper
 as one readable, parametrized (DPP) :class:`cvxpy.Problem` on the modal model of
-:mod:`workbench.galerkin`. :meth:`MMPCProblem.solve` sets the parameters (initial modal
+:mod:`workbench.modal.galerkin`. :meth:`MMPCProblem.solve` sets the parameters (initial modal
 state, the actuator position at each step of the horizon, the previous input) and returns
 an :class:`MMPCSolution`. Re-solves reuse CVXPY's compiled problem: only the numbers change.
 
 Two formulations of the same problem: ``"sparse"`` (the default, states as variables, the
-equations as printed, :mod:`workbench.mmpc_sparse`) and ``"condensed"`` (states
+equations as printed, :mod:`workbench.mpc.sparse`) and ``"condensed"`` (states
 eliminated along pre-stabilized predictions :math:`u_i = K_i x_i + c_i`, so that the data
-stay well conditioned at any horizon, :mod:`workbench.condensed` and
-:mod:`workbench.mmpc_condensed`). :meth:`MMPCProblem.condensed_qp` gives the latter as a
+stay well conditioned at any horizon, :mod:`workbench.mpc.condensing` and
+:mod:`workbench.mpc.condensed`). :meth:`MMPCProblem.condensed_qp` gives the latter as a
 dense QP for any solver, and ``solve(..., fast=True)`` hands it to DAQP directly and
-certifies the answer (:mod:`workbench.mmpc_fast`). The solution object is
-:mod:`workbench.mmpc_solution`; ``benchmarks/mmpc_solve.py`` measures every path.
+certifies the answer (:mod:`workbench.mpc.fast`). The solution object is
+:mod:`workbench.mpc.solution`; ``benchmarks/mmpc_solve.py`` measures every path.
 
 The modules, in reading order: this one (the constructor and its checks),
-:mod:`~workbench.mmpc_sparse` (the problem as printed), :mod:`~workbench.condensed` and
-:mod:`~workbench.mmpc_condensed` (the condensed form), :mod:`~workbench.mmpc_fast` (the
-fast path and its KKT certificate), :mod:`~workbench.mmpc_problem` (parameters, solving,
-the certified fallback) and :mod:`~workbench.mmpc_solution`.
+:mod:`~workbench.mpc.sparse` (the problem as printed), :mod:`~workbench.mpc.condensing`
+and :mod:`~workbench.mpc.condensed` (the condensed form), :mod:`~workbench.mpc.fast` (the
+fast path and its KKT certificate), :mod:`~workbench.mpc.problem` (parameters, solving,
+the certified fallback) and :mod:`~workbench.mpc.solution`.
 
 Readings of the paper used here:
 
@@ -115,40 +115,9 @@ def build_mmpc(
 ) -> MMPCProblem:
     r"""Build the modal MPC problem (26), (28), (29a)–(29f) as one DPP CVXPY problem.
 
-    With modal states :math:`x_i \in \mathbb{R}^n` (slow :math:`x_s` first, fast
-    :math:`x_f`), inputs :math:`u_i`, slacks :math:`\epsilon_i` and the actuator at
-    :math:`q_i` during step :math:`i`:
-
-    .. math::
-
-        \begin{aligned}
-        \min_{x,\,u,\,\epsilon}\quad
-          & \sum_{i=0}^{N-1} \Big[ Q \sum_{n \in \mathcal{I}} x_{n,i}^2 + R\, u_i^2 \Big]
-            + Q\, x_N^T P_f\, x_N
-            + P \sum_{i=0}^{N} \Delta u_i^2
-            + \sum_{i=1}^{N} \big(\rho\, \epsilon_i + \sigma \epsilon_i^2\big)
-            && \text{(25), (26), (28)} \\
-        \text{s.t.}\quad
-          & x_0 = x(\iota) && \\
-          & x_{s,i+1} = \tilde{A}_s x_{s,i} + \tilde{B}_s(q_i)\, u_i,
-            \quad i = 0, \dots, N-1 && \text{(29a)} \\
-          & x_{f,i+1} = \tilde{A}_f x_{f,i} + \tilde{B}_f(q_i)\, u_i,
-            \quad i = 0, \dots, N-1 && \text{(29b)} \\
-          & u_{min} \le u_i \le u_{max}, \quad i = 0, \dots, N-1 && \text{(29c)} \\
-          & |\Delta u_i| \le \Delta u_{max},\quad
-            \Delta u_i = u_i - u_{i-1},\ u_{-1} = u_{prev},\ u_N = 0,
-            \quad i = 0, \dots, N && \text{(26)} \\
-          & \tilde{S}_{s} x_{s,i} \le x^{max} - \tilde{S}_{f} x_{f,i} + \epsilon_i,
-            \quad i = 1, \dots, N && \text{(29d)} \\
-          & -\tilde{S}_{s} x_{s,i} \le -x^{min} + \tilde{S}_{f} x_{f,i} + \epsilon_i,
-            \quad \epsilon_i \ge 0, \quad i = 1, \dots, N && \text{(29e)} \\
-          & x_{us}(N) = x_{s,N} = 0 && \text{(29f)}
-        \end{aligned}
-
-    Here :math:`\tilde A = \operatorname{diag}(a_n)`, :math:`a_n = e^{\lambda_n h}`, and
-    :math:`\tilde B(q)` are the exact ZOH model of :mod:`workbench.galerkin`;
-    :math:`S_n = \phi_n(\zeta_c)` is the point functional at the constraint point; by
-    Parseval :math:`\sum_n x_{n,i}^2 = \|x(\cdot, t_i)\|_{L^2}^2`.
+    The problem is stated once, in :func:`~workbench.mpc.sparse.sparse_mmpc` (the
+    ``"sparse"`` formulation builds exactly it). The weights :math:`Q, R, P, \rho,
+    \sigma` and the bounds are this function's arguments:
 
     * ``cost_modes="all"`` (**the default**): :math:`\mathcal{I}` is every mode, and the
       stable modes carry the exact tail of their cost with :math:`u = 0` after the

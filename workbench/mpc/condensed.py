@@ -351,7 +351,12 @@ def condensed_problem(mpc) -> cp.Problem:
     if mpc.x_bounds is not None:
         p["H"] = cp.Parameter((N, N), name="H", value=np.zeros((N, N)))
         p["h"] = cp.Parameter(N, name="h", value=np.zeros(N))
-        objective = objective + point_constraints(mpc, p["H"] @ c + p["h"], constraints)
+        point = point_constraints(p, N, p["H"] @ c + p["h"])
+        constraints += point.rows
+        objective = objective + point.penalty
+        mpc.point_constraints = point.rows
+        if point.epsilon is not None:
+            mpc.variables["epsilon"] = point.epsilon
     # (29f): x_us(N) = E_x x0 + E c = 0
     if model.n_unstable:
         n_s = model.n_unstable

@@ -37,7 +37,7 @@ from workbench.mpc.condensed import condensed_problem, path_data
 from workbench.mpc.condensing import CondensedQP, condensed_bytes
 from workbench.mpc.fast import DAQP_INFEASIBLE, DAQP_OPTIMAL, DaqpPath, certify
 from workbench.mpc.solution import LazyStates, MMPCSolution, all_finite
-from workbench.mpc.sparse import sparse_problem, terminal_weights
+from workbench.mpc.sparse import sparse_mmpc, terminal_weights
 
 #: CVXPY's COO canonicalization backend compiles these problems several times faster than
 #: the default and in time linear in N; None falls back to CVXPY's default.
@@ -174,7 +174,11 @@ class MMPCProblem:
         if formulation == "sparse":
             if self.x_bounds is not None:
                 p["S"] = cp.Parameter(n, name="S", value=self._S)
-            self.problem = sparse_problem(self)
+            sparse = sparse_mmpc(model, horizon, p, self.cost_modes)
+            self.problem, self.variables = sparse.problem, sparse.variables
+            self.B_blocks, self.block_slices = sparse.B_blocks, sparse.block_slices
+            self.point_constraints = sparse.point_constraints
+            p.update(sparse.parameters)
         else:
             self.problem = condensed_problem(self)
 

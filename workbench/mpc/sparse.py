@@ -1,40 +1,14 @@
 r"""The readable MMPC problem (26), (28), (29a)–(29f): states as variables, as printed.
 
 This is the formulation students read, and the truth every faster path is tested
-against. Each line of the problem below is one line of :func:`sparse_problem`:
-
-.. math::
-
-    \begin{aligned}
-    \min_{x,\,u,\,\epsilon}\quad
-      & \sum_{i=0}^{N-1} \Big[ Q \sum_{n \in \mathcal{I}} x_{n,i}^2 + R\, u_i^2 \Big]
-        + Q\, x_N^T P_f\, x_N
-        + P \sum_{i=0}^{N} \Delta u_i^2
-        + \sum_{i=1}^{N} \big(\rho\, \epsilon_i + \sigma \epsilon_i^2\big)
-        && \text{(25), (26), (28)} \\
-    \text{s.t.}\quad
-      & x_0 = x(\iota) && \\
-      & x_{s,i+1} = \tilde{A}_s x_{s,i} + \tilde{B}_s(q_i)\, u_i,
-        \quad i = 0, \dots, N-1 && \text{(29a)} \\
-      & x_{f,i+1} = \tilde{A}_f x_{f,i} + \tilde{B}_f(q_i)\, u_i,
-        \quad i = 0, \dots, N-1 && \text{(29b)} \\
-      & \Delta u_i = u_i - u_{i-1},\ u_{-1} = u_{prev},\ u_N = 0,
-        \quad i = 0, \dots, N && \text{(25)} \\
-      & u_{min} \le u_i \le u_{max}, \quad i = 0, \dots, N-1 && \text{(29c)} \\
-      & |\Delta u_i| \le \Delta u_{max}, \quad i = 0, \dots, N && \text{(26)} \\
-      & \tilde{S} x_i \le x^{max} + \epsilon_i,
-        \quad i = 1, \dots, N && \text{(29d)} \\
-      & -\tilde{S} x_i \le -x^{min} + \epsilon_i,
-        \quad \epsilon_i \ge 0, \quad i = 1, \dots, N && \text{(29e)} \\
-      & x_{us}(N) = x_{s,N} = 0 && \text{(29f)}
-    \end{aligned}
-
-(29d)–(29e) print :math:`\tilde S_s x_s \le x^{max} - \tilde S_f x_f + \epsilon`; moving
-the fast part to the left gives :math:`\tilde S x_i` with :math:`\tilde S = (\tilde S_s,
-\tilde S_f)` the point functional at :math:`\zeta_c`.
+against: each line of the problem is one line of :func:`sparse_mmpc`.
+The problem is stated once, in :func:`sparse_mmpc`.
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import NamedTuple
 
 import cvxpy as cp
 import numpy as np
@@ -89,72 +63,163 @@ def input_constraints(p: dict, u, du) -> list[cp.Constraint]:
     return out
 
 
-def point_constraints(mpc, Sx: cp.Expression, constraints: list) -> cp.Expression:
-    """Append (29d)-(29e) on the point values ``Sx``; return the slack penalty (26).
+class PointConstraints(NamedTuple):
+    """(29d)-(29e) on some point values, and what they add to the objective."""
 
-    Sets ``mpc.point_constraints`` and, for a soft constraint, ``variables["epsilon"]``.
+    rows: list[cp.Constraint]
+    penalty: cp.Expression
+    epsilon: cp.Variable | None
+
+
+def point_constraints(p: Mapping[str, cp.Parameter], horizon: int, Sx) -> PointConstraints:
+    """(29d)-(29e) on the point values ``Sx`` and the slack penalty (26).
+
+    Soft (a slack ``epsilon`` of ``horizon`` entries) when ``p`` holds ``slack_weight``;
+    each side only when ``p`` holds its bound ``x_max`` or ``x_min``.
     """
-    p = mpc.parameters
-    if mpc.soft:
-        eps = cp.Variable(mpc.horizon, nonneg=True, name="epsilon")
-        mpc.variables["epsilon"] = eps
+    if "slack_weight" in p:
+        eps = cp.Variable(horizon, nonneg=True, name="epsilon")
         rho, sigma = p["slack_weight"], p["slack_quadratic_weight"]
         penalty = rho * cp.sum(eps) + sigma * cp.sum_squares(eps)  # (26), made exact
     else:
-        eps, penalty = 0.0, cp.Constant(0.0)
+        eps, penalty = None, cp.Constant(0.0)
+    slack = 0.0 if eps is None else eps
     rows = []
     if "x_max" in p:
-        rows.append(Sx <= p["x_max"] + eps)  # (29d)
+        rows.append(Sx <= p["x_max"] + slack)  # (29d)
     if "x_min" in p:
-        rows.append(-Sx <= -p["x_min"] + eps)  # (29e)
-    mpc.point_constraints = rows
-    constraints += rows
-    return penalty
+        rows.append(-Sx <= -p["x_min"] + slack)  # (29e)
+    return PointConstraints(rows, penalty, eps)
 
 
-def sparse_problem(mpc) -> cp.Problem:
-    r"""Build the problem of the module docstring for the :class:`~workbench.mmpc.MMPCProblem`
-    ``mpc``, with its parameters ``mpc.parameters``; sets ``mpc.variables`` and the
-    blocks ``mpc.B_blocks`` of the per-step input vectors :math:`\tilde B(q_i)`."""
-    model, N, p = mpc.model, mpc.horizon, mpc.parameters
+class SparseMMPC(NamedTuple):
+    """What :func:`sparse_mmpc` returns: the problem and its named parts."""
+
+    problem: cp.Problem
+    #: ``x``, ``u``, ``du`` and, with a soft point constraint, ``epsilon``
+    variables: dict[str, cp.Variable]
+    #: the parameters given, and the blocks ``B`` (or ``B_0``, ``B_1``, ...) of B̃(q_i)
+    parameters: dict[str, cp.Parameter]
+    B_blocks: list[cp.Parameter]
+    #: the steps of the horizon each block of ``B_blocks`` covers
+    block_slices: list[slice]
+    #: (29d)-(29e), for their multipliers
+    point_constraints: list[cp.Constraint]
+
+
+def sparse_mmpc(
+    model: ModalModel,
+    horizon: int,
+    parameters: Mapping[str, cp.Parameter],
+    cost_modes: str = "all",
+) -> SparseMMPC:
+    r"""The sparse modal MPC problem (26), (28), (29a)–(29f), as the paper prints it.
+
+    With modal states :math:`x_i \in \mathbb{R}^n` (slow :math:`x_s` first, fast
+    :math:`x_f`), inputs :math:`u_i`, slacks :math:`\epsilon_i` and the actuator at
+    :math:`q_i` during step :math:`i`:
+
+    .. math::
+
+        \begin{aligned}
+        \min_{x,\,u,\,\epsilon}\quad
+          & \sum_{i=0}^{N-1} \Big[ Q \sum_{n \in \mathcal{I}} x_{n,i}^2 + R\, u_i^2 \Big]
+            + Q\, x_N^T P_f\, x_N
+            + P \sum_{i=0}^{N} \Delta u_i^2
+            + \sum_{i=1}^{N} \big(\rho\, \epsilon_i + \sigma \epsilon_i^2\big)
+            && \text{(25), (26), (28)} \\
+        \text{s.t.}\quad
+          & x_0 = x(\iota) && \\
+          & x_{s,i+1} = \tilde{A}_s x_{s,i} + \tilde{B}_s(q_i)\, u_i,
+            \quad i = 0, \dots, N-1 && \text{(29a)} \\
+          & x_{f,i+1} = \tilde{A}_f x_{f,i} + \tilde{B}_f(q_i)\, u_i,
+            \quad i = 0, \dots, N-1 && \text{(29b)} \\
+          & \Delta u_i = u_i - u_{i-1},\ u_{-1} = u_{prev},\ u_N = 0,
+            \quad i = 0, \dots, N && \text{(25)} \\
+          & u_{min} \le u_i \le u_{max}, \quad i = 0, \dots, N-1 && \text{(29c)} \\
+          & |\Delta u_i| \le \Delta u_{max}, \quad i = 0, \dots, N && \text{(26)} \\
+          & \tilde{S} x_i \le x^{max} + \epsilon_i,
+            \quad i = 1, \dots, N && \text{(29d)} \\
+          & -\tilde{S} x_i \le -x^{min} + \epsilon_i,
+            \quad \epsilon_i \ge 0, \quad i = 1, \dots, N && \text{(29e)} \\
+          & x_{us}(N) = x_{s,N} = 0 && \text{(29f)}
+        \end{aligned}
+
+    (29d)–(29e) print :math:`\tilde S_s x_s \le x^{max} - \tilde S_f x_f + \epsilon`; moving
+    the fast part to the left gives :math:`\tilde S x_i` with :math:`\tilde S = (\tilde S_s,
+    \tilde S_f)` the point functional at :math:`\zeta_c`.
+
+    Here :math:`\tilde A = \operatorname{diag}(a_n)`, :math:`a_n = e^{\lambda_n h}`, and
+    :math:`\tilde B(q)` are the exact ZOH model of :mod:`workbench.modal.galerkin`;
+    :math:`S_n = \phi_n(\zeta_c)` is the point functional at the constraint point; by
+    Parseval :math:`\sum_n x_{n,i}^2 = \|x(\cdot, t_i)\|_{L^2}^2`. With
+    ``cost_modes="all"`` the set :math:`\mathcal{I}` is every mode and
+    :math:`P_f = \operatorname{diag}(1/(1 - a_n^2))` on :math:`x_f`
+    (:func:`terminal_weights`); with ``"slow"`` it is the slow modes and :math:`P_f = 0`.
+
+    Parameters
+    ----------
+    model : ModalModel
+    horizon : int
+        :math:`N`.
+    parameters : mapping of str to cvxpy.Parameter
+        ``x0``, ``Q``, ``R``, ``du_weight``, ``u_prev``; the bounds that apply among
+        ``u_min``, ``u_max``, ``du_max``, ``x_min``, ``x_max``; ``S`` with a point
+        constraint; ``slack_weight`` and ``slack_quadratic_weight`` to soften it. Not
+        changed: the returned ``parameters`` add the blocks of :math:`\tilde B(q_i)`.
+    cost_modes : {"all", "slow"}
+
+    Returns
+    -------
+    SparseMMPC
+    """
+    N, p = horizon, dict(parameters)
     n, slow, fast = model.n_modes, model.slow, model.fast
+    cost_rows = slice(0, n) if cost_modes == "all" else slow  # the set I
     x = cp.Variable((n, N + 1), name="x")  # x(ι+i|ι), i = 0..N
     u = cp.Variable(N, name="u")  # u(ι+i|ι), i = 0..N-1
     du = cp.Variable(N + 1, name="du")  # Δu(ι+i|ι), i = 0..N
-    mpc.variables = {"x": x, "u": u, "du": du}
-    mpc.block_slices = blocks(N, n)
-    mpc.B_blocks = [
+    variables = {"x": x, "u": u, "du": du}
+    block_slices = blocks(N, n)
+    B_blocks = [
         cp.Parameter(
             (n, b.stop - b.start),
-            name="B" if len(mpc.block_slices) == 1 else f"B_{k}",
+            name="B" if len(block_slices) == 1 else f"B_{k}",
             value=np.zeros((n, b.stop - b.start)),
         )
-        for k, b in enumerate(mpc.block_slices)
+        for k, b in enumerate(block_slices)
     ]
-    for Bk in mpc.B_blocks:
+    for Bk in B_blocks:
         p[Bk.name()] = Bk
     Q, R, P = p["Q"], p["R"], p["du_weight"]
-    w_f = np.sqrt(mpc.terminal[fast])
 
     # (25), (26), (28): stage cost i = 0..N-1 on the modes I, exact tail Q x_N^T P_f x_N,
     # input weight, Δu weight P; the slack penalty is added with (29d)-(29e) below
-    stage = cp.sum_squares(x[mpc.cost_rows, :N])
-    if mpc.cost_modes == "all":
+    stage = cp.sum_squares(x[cost_rows, :N])
+    if cost_modes == "all":
+        w_f = np.sqrt(terminal_weights(model)[fast])
         stage = stage + cp.sum_squares(cp.multiply(w_f, x[fast, N]))
     objective = Q * stage + R * cp.sum_squares(u) + P * cp.sum_squares(du)
 
     constraints = [x[:, 0] == p["x0"]]  # x_0 = x(ι), the measured modal state
     # (29a)-(29b): x_{i+1} = Ã x_i + B̃(q_i) u_i, slow and fast modes, i = 0..N-1
-    for b, Bk in zip(mpc.block_slices, mpc.B_blocks, strict=True):
+    for b, Bk in zip(block_slices, B_blocks, strict=True):
         constraints += dynamics_constraints(model, x[:, b.start : b.stop + 1], u[b], Bk)
     # (25): Δu_i = u_i - u_{i-1}, with u_{-1} = u_prev and u_N = 0
     constraints += [du == cp.hstack([u, 0.0]) - cp.hstack([p["u_prev"], u])]
     # (29c) and (26): u_min <= u_i <= u_max, |Δu_i| <= Δu_max
     constraints += input_constraints(p, u, du)
     # (29d)-(29e): S x_i <= x_max + ε_i, -S x_i <= -x_min + ε_i, i = 1..N
-    if mpc.x_bounds is not None:
-        objective = objective + point_constraints(mpc, p["S"] @ x[:, 1:], constraints)
+    rows: list[cp.Constraint] = []
+    if "S" in p:
+        point = point_constraints(p, N, p["S"] @ x[:, 1:])
+        rows = point.rows
+        constraints += rows
+        objective = objective + point.penalty
+        if point.epsilon is not None:
+            variables["epsilon"] = point.epsilon
     # (29f): x_us(N) = 0, the unstable modes vanish at the end of the horizon
     if model.n_unstable:
         constraints += [x[slow, N] == 0]
-    return cp.Problem(cp.Minimize(objective), constraints)
+    problem = cp.Problem(cp.Minimize(objective), constraints)
+    return SparseMMPC(problem, variables, p, B_blocks, block_slices, rows)
