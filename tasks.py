@@ -3,7 +3,7 @@
     python3 tasks.py reproduce [--out DIR]   # the main job: reproduce the paper's figures
     python3 tasks.py notebooks               # install Jupyter to open the notebooks
     python3 tasks.py site [--out DIR]        # the course site: every notebook as a page
-    python3 tasks.py test [pytest args]      # lint, format check and the whole test suite
+    python3 tasks.py test [pytest args]      # lint, format, import layers and the whole suite
 
 On first use it creates the project's own virtual environment in ``.venv`` and installs
 what the task needs, no more: ``reproduce`` the runtime dependencies, ``notebooks`` and
@@ -169,6 +169,8 @@ def main(argv: list[str]) -> None:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         _run(env_py, "-m", "ruff", "check", ".")
         _run(env_py, "-m", "ruff", "format", "--check", ".")
+        # the subpackages' layers ([tool.importlinter] in pyproject.toml; docs/architecture.md)
+        _run(BIN / "lint-imports")
         _run(env_py, "-m", "pytest", "-n", "2", *rest)
 
 

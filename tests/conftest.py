@@ -3,8 +3,8 @@
 ``python3 tasks.py test`` runs pytest with two xdist workers (``-n 2``, i.e. ``--dist
 load``), which hands single tests to whichever worker is free. A module-scoped fixture
 then runs on *each* worker that gets one of its tests: the Dask cluster of
-``test_sweep.py``, the 250-step closed loops of ``test_policy.py`` and
-``test_mmpc_closed_loop.py``, the main job of ``test_report.py``, twice instead of once.
+``test_sweeps.py``, the 250-step closed loops of ``test_policy.py`` and
+``test_mpc_closed_loop.py``, the main job of ``test_report.py``, twice instead of once.
 
 So every test that uses a module- or session-scoped fixture defined in its own module
 is put in an ``xdist_group`` named after the module, and a plain ``-n`` run schedules

@@ -112,7 +112,7 @@ def test_switching_loop_stabilizes_within_a_derived_bound(paper):
     """After the arm has arrived and the constraints have released, the MPC is the linear
     law u = K x of the unconstrained batch least-squares plan (numpy, workbench.reference),
     so ‖x(T)‖ <= 1.1 ‖(Ã + B̃K)^(T - t_a)‖ ‖x(t_a)‖, the 10 % allowing for the modes the
-    model leaves out (as in tests/test_mmpc_closed_loop.py)."""
+    model leaves out (as in tests/test_mpc_closed_loop.py)."""
     sc, study, hist = paper
     model, p = study.model, hist.position[-1]
     Bd = model.B(np.full(sc.horizon, p))

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench import __version__
+from workbench.core.outputs import atomic_write
 from workbench.policy.switching import POLICIES
 from workbench.scenario.definition import Scenario, load_scenario, paper_scenario
 from workbench.sweeps.runner import (
@@ -40,7 +41,6 @@ from workbench.sweeps.runner import (
     plan,
     require_sweep_stack,
     sweep,
-    write_atomic,
 )
 
 _PROTOCOLS = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
@@ -161,11 +161,11 @@ def _check(args):
 
 
 def _write_text(path: Path, text: str) -> Path:
-    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+    return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def _write_figure(path: Path, fig) -> Path:
-    return write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
 
 
 def _metadata(base: Scenario, grid, policies, args, df=None) -> str:
@@ -236,8 +236,8 @@ def main(args: argparse.Namespace) -> int:
         if client is not None and not isinstance(client, str):
             client.close()
     written = [
-        write_atomic(out / "results.parquet", lambda tmp: df.to_parquet(tmp, index=False)),
-        write_atomic(out / "results.csv", lambda tmp: df.to_csv(tmp, index=False)),
+        atomic_write(out / "results.parquet", lambda tmp: df.to_parquet(tmp, index=False)),
+        atomic_write(out / "results.csv", lambda tmp: df.to_csv(tmp, index=False)),
         _write_text(out / "sweep.json", _metadata(base, grid, policies, args, df)),
         out / "sweep.toml",
     ]

@@ -34,6 +34,7 @@ import os
 import shutil
 import signal
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 #: Name of the lock file inside an output folder.
@@ -48,18 +49,19 @@ class OutputError(ValueError):
     """The output folder cannot be used: empty name, a file, not writable, or locked."""
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder.
+def atomic_write(path: str | Path, write: Callable[[str], object]) -> Path:
+    """Write ``path`` whole or not at all: ``write(tmp)`` on a temporary name beside it.
 
-    The temporary file is flushed to disk and renamed over ``path``; on any failure it
-    is removed and ``path`` is left as it was.
+    The temporary file (in the same folder, so that the rename is atomic) is synced to
+    disk, given mode 0644 and renamed over ``path``; on any failure it is removed and
+    ``path`` is left as it was. The process's umask is never read or changed.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
+        write(tmp)
+        with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
@@ -68,6 +70,11 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             os.unlink(tmp)
         raise
     return path
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """:func:`atomic_write` of ``data``."""
+    return atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

@@ -13,6 +13,7 @@ import ipywidgets as W
 import numpy as np
 from matplotlib.figure import Figure
 
+from workbench.core import paper
 from workbench.core.errors import InfeasibleError
 from workbench.dmoc.arm import Arm
 from workbench.dmoc.build import build_dmoc
@@ -40,7 +41,7 @@ def dmoc_panel(
     start: float = 0.1,
     end: float = 0.3,
     steps: int = 25,
-    dt: float = 0.016,
+    dt: float = paper.SAMPLE_TIME,
     alpha: float = 0.5,
 ) -> Panel:
     r"""The DMOC transfer (10) of the arm with the continuous optimum overlaid (Fig. 2).
@@ -92,10 +93,10 @@ def dmoc_panel(
 
 # -- 02: Galerkin ---------------------------------------------------------------------------
 def galerkin_panel(
-    kappa: float = 0.15,
-    eta: float = 1.6631,
+    kappa: float = paper.KAPPA,
+    eta: float = paper.ETA,
     n_modes: int = 15,
-    dt: float = 0.016,
+    dt: float = paper.SAMPLE_TIME,
     steps: int = 150,
     node_counts: tuple[int, ...] = (51, 101, 201),
     reference_modes: int = 400,

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from workbench.core import paper
 from workbench.core import validate as check
 from workbench.modal.galerkin import modal_model
 from workbench.modal.pde import ReactionDiffusion
@@ -28,7 +29,7 @@ from workbench.plant.plants import FiniteElementPlant, ModalPlant
 
 def sweep_inputs(
     steps: int = 150,
-    dt: float = 0.016,
+    dt: float = paper.SAMPLE_TIME,
     amplitude: float = 9.0,
     start: float = 0.1,
     end: float = 0.9,
@@ -175,7 +176,7 @@ class ConvergenceStudy:
 
 def open_loop_study(
     pde: ReactionDiffusion,
-    dt: float = 0.016,
+    dt: float = paper.SAMPLE_TIME,
     steps: int = 150,
     f: Callable | None = None,
     mode_counts: tuple[int, ...] = (5, 10, 15, 30, 60, 120, 200),

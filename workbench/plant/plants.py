@@ -72,6 +72,7 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 
+from workbench.core import paper
 from workbench.core import validate as check
 from workbench.core.errors import ArgumentTypeError
 from workbench.modal.galerkin import MAX_EXPONENT, check_project_budget, modal_model, zoh_factor
@@ -121,7 +122,7 @@ class FiniteElementPlant(Plant):
     def __init__(
         self,
         pde: ReactionDiffusion,
-        dt: float = 0.016,
+        dt: float = paper.SAMPLE_TIME,
         n_nodes: int = 401,
         integrator: str = "eigh",
     ) -> None:
@@ -356,7 +357,9 @@ class ModalPlant(Plant):
         coordinate vector (``dim = n_modes``).
     """
 
-    def __init__(self, pde: ReactionDiffusion, dt: float = 0.016, n_modes: int = 200) -> None:
+    def __init__(
+        self, pde: ReactionDiffusion, dt: float = paper.SAMPLE_TIME, n_modes: int = 200
+    ) -> None:
         self.model = modal_model(pde, n_modes, dt)
         check_project_budget(n_modes)  # the initial state is a projection onto n_modes
         self.pde, self.dt = pde, float(dt)

@@ -4,7 +4,7 @@ A lecturer projects these figures. :data:`SLIDE_SIZE` is 12.8 × 7.2 inches, so 
 figure saved at :data:`SLIDE_DPI` = 100 is 1280 × 720 pixels and a font size in points
 is its size on a 1280-pixel-wide slide. :func:`slide_figure` makes such a figure and
 :func:`finish` sets every text that matplotlib creates lazily (tick labels, legends) to
-at least :data:`MIN_FONT` points; ``tests/test_figures.py`` checks every text of every
+at least :data:`MIN_FONT` points; ``tests/test_report_figures.py`` checks every text of every
 figure of the study against that.
 """
 

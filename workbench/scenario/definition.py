@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from workbench.core import paper
 from workbench.core import validate as check
 from workbench.core.errors import ArgumentTypeError
 from workbench.core.outputs import atomic_write_text
@@ -162,7 +163,7 @@ class Scenario:
     mpc_formulation : {"condensed", "sparse"}
         The MPC formulation used in the closed loop. ``"condensed"`` (states eliminated)
         is solved directly by ``mpc_solver`` without CVXPY's overhead (``fast=True``);
-        both give the same plan to solver tolerance (``tests/test_mmpc.py``).
+        both give the same plan to solver tolerance (``tests/test_mpc.py``).
     mpc_solver : str
         QP solver of the closed-loop MPC.
     plant : {"finite_element", "modal"}
@@ -192,25 +193,25 @@ class Scenario:
         :math:`\sigma_c` the filter's standard deviation of :math:`\hat x(\zeta_c)`.
     """
 
-    kappa: float = 0.15
-    eta: float = 1.6631
+    kappa: float = paper.KAPPA
+    eta: float = paper.ETA
     length: float = 1.0
     boundary: str = "neumann"
-    n_modes: int = 15
-    dt: float = 0.016
-    horizon: int = 50
-    Q: float = 100.0
-    R: float = 0.01
-    u_bounds: tuple[float, float] = (-9.0, 9.0)
-    x_bounds: tuple[float, float] = (-1.0, 2.0)
-    constraint_point: float = 0.41
+    n_modes: int = paper.N_MODES
+    dt: float = paper.SAMPLE_TIME
+    horizon: int = paper.HORIZON
+    Q: float = paper.STATE_WEIGHT
+    R: float = paper.INPUT_WEIGHT
+    u_bounds: tuple[float, float] = paper.INPUT_BOUNDS
+    x_bounds: tuple[float, float] = paper.STATE_BOUNDS
+    constraint_point: float = paper.CONSTRAINT_POINT
     slack_weight: float = DEFAULT_SLACK_WEIGHT
     slack_quadratic_weight: float = DEFAULT_SLACK_QUADRATIC_WEIGHT
     du_weight: float = 0.0
     du_max: float = math.inf
     cost_modes: str = "all"
-    positions: tuple[float, ...] = (0.1, 0.3, 0.5, 0.7, 0.9)
-    start_position: float = 0.1
+    positions: tuple[float, ...] = paper.POSITIONS
+    start_position: float = paper.START_POSITION
     initial_profile: str = "sine"
     initial_amplitude: float = 1.0
     initial_wavenumber: float = 1.0
@@ -218,7 +219,7 @@ class Scenario:
     arm_mass: float = 1000.0
     arm_damping: float = 0.01
     arm_stiffness: float = 20.0
-    dmoc_steps: int = 25
+    dmoc_steps: int = paper.DMOC_STEPS
     alpha: float = 0.5
     transfer_weight: float = DEFAULT_TRANSFER_WEIGHT
     decision_interval: int = 1

@@ -37,7 +37,6 @@ import itertools
 import json
 import math
 import os
-import tempfile
 from asyncio import CancelledError
 from collections.abc import Callable, Iterable, Mapping
 from contextlib import contextmanager
@@ -46,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.core import validate as check
+from workbench.core.outputs import atomic_write
 from workbench.policy.switching import POLICIES
 from workbench.scenario.definition import Scenario
 from workbench.sweeps.worker import RESULT_COLUMNS, empty_result, run_task
@@ -185,25 +185,6 @@ def plan(base: Scenario, grid: Mapping, steps: int, policies: Iterable[str]) -> 
 
 
 # -- rows on disk -------------------------------------------------------------------------
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)
-
-
-def write_atomic(path: Path, write: Callable[[str], None]) -> Path:
-    """Call ``write(tmp)`` on a temporary name in ``path``'s folder, then rename it."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 class RowStore:
     """A folder of finished rows: one JSON file per row, plus a consolidated parquet file."""
 
@@ -236,7 +217,7 @@ class RowStore:
         """Write one finished row, whole or not at all."""
         self.folder.mkdir(parents=True, exist_ok=True)
         text = json.dumps(row, allow_nan=True)
-        write_atomic(
+        atomic_write(
             self.folder / f"{row['key']}.json",
             lambda tmp: Path(tmp).write_text(text, encoding="utf-8"),
         )
@@ -253,7 +234,7 @@ class RowStore:
             return
         rows = self.load()
         table = pd.DataFrame(list(rows.values()))
-        write_atomic(self.folder / CONSOLIDATED, lambda tmp: table.to_parquet(tmp, index=False))
+        atomic_write(self.folder / CONSOLIDATED, lambda tmp: table.to_parquet(tmp, index=False))
         for path in files:
             path.unlink(missing_ok=True)
         self.pending = 0

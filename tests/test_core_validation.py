@@ -286,7 +286,7 @@ MPC_ARGS = ["horizon", "Q", "R", "u_bounds", "x_bounds", "constraint_point", "sl
 #: only makes the problem it then solves larger, up to junk's bound of 10**6 steps (one
 #: draw of N = 167 863 took 10 s to build and solve; a run of this test took from 1 to
 #: 30 s, by what it drew). Long horizons are solved and checked against a tight
-#: reference in ``test_mmpc_horizons.py`` and ``test_mmpc.py``.
+#: reference in ``test_mpc_horizons.py`` and ``test_mpc.py``.
 horizon_junk = junk.filter(lambda v: not (is_real(v) and isinstance(v, int) and v > 1000))
 
 

@@ -79,18 +79,25 @@ def test_deferring_is_a_no_op_once_scipy_stats_is_imported():
     assert sys.modules["scipy.stats"] is scipy.stats
 
 
-def test_the_package_pickles_by_name_and_a_notebook_function_with_it():
-    """otter and the grader pickle a notebook's functions with their globals (dill)."""
-    import types
+def test_the_package_and_a_notebook_function_that_uses_it_pickle_with_dill():
+    """otter and the grader pickle a notebook's functions with their globals (dill).
 
-    import workbench as wb
-
-    assert type(wb) is types.ModuleType  # a plain module: dill pickles it by name
-    dill = pytest.importorskip("dill")
-    assert dill.loads(dill.dumps(wb)) is wb
-
-    def scenario_modes():
-        return wb.paper_scenario().n_modes
-
-    again = dill.loads(dill.dumps(scenario_modes, recurse=True))
-    assert again() == wb.paper_scenario().n_modes
+    In a fresh interpreter, as the grader's child: the package is a plain module (no
+    module class of its own), which dill pickles by name when installed and by its
+    namespace in a checkout; either way a function using ``wb`` comes back working.
+    """
+    pytest.importorskip("dill")
+    out = _run(
+        """
+        import types
+        import dill
+        import workbench as wb
+        assert type(wb) is types.ModuleType
+        tr = wb.build_dmoc(wb.Arm.scaled(), start=0.1, end=0.3, steps=25, dt=0.016)
+        def scenario_modes():
+            return wb.paper_scenario().n_modes
+        again = dill.loads(dill.dumps(scenario_modes, recurse=True))
+        print("modes", again(), dill.loads(dill.dumps(wb)) is wb)
+        """
+    )
+    assert "modes 15 True" in out

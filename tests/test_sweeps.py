@@ -340,9 +340,12 @@ def test_a_sweep_through_a_scheduler_and_two_workers_matches_one_process(cluster
     remote = wb.sweep(wb.paper_scenario(), GRID, STEPS, client=cluster, progress=False)
     assert (remote["status"] == "ok").all()
     _same_numbers(remote, local)
-    # each worker built each MPC (two values of eta) at most once
-    for info in cluster.run(sweep_worker.cache_info).values():
-        assert info["mpc"]["misses"] <= 2 and info["mpc"]["hits"] >= 1
+    # each worker built each MPC (two values of eta) at most once, and some worker built
+    # each; which worker ran which task, and so who had a cache hit, is the scheduler's
+    infos = list(cluster.run(sweep_worker.cache_info).values())
+    builds = sum(info["mpc"]["misses"] for info in infos)
+    assert 2 <= builds <= 2 * len(infos)
+    assert all(info["mpc"]["misses"] <= 2 for info in infos)
 
 
 def test_the_cli_through_the_scheduler_writes_everything(cluster, local_rows, tmp_path, capsys):
