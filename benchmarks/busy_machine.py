@@ -25,7 +25,7 @@ from pathlib import Path  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import workbench as wb  # noqa: E402
-from workbench.policy.switching import Study, simulate  # noqa: E402
+from workbench.policy import Study, simulate  # noqa: E402
 
 STEPS = 250
 

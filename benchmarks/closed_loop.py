@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 import workbench as wb  # noqa: E402
-from workbench.policy.switching import Study, simulate  # noqa: E402
+from workbench.policy import Study, simulate  # noqa: E402
 
 STEPS = 250
 

@@ -36,13 +36,15 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from workbench.loop.run import simulate_fixed  # noqa: E402
-from workbench.modal.galerkin import modal_model  # noqa: E402
-from workbench.modal.pde import ReactionDiffusion
-from workbench.mpc.build import build_mmpc  # noqa: E402
+from workbench.loop import simulate_fixed  # noqa: E402
+from workbench.modal import (
+    ReactionDiffusion,
+    modal_model,  # noqa: E402
+)
+from workbench.mpc import build_mmpc  # noqa: E402
 from workbench.mpc.fast import DAQP_SETTINGS  # noqa: E402
 from workbench.mpc.problem import CANON_BACKEND
-from workbench.plant.plants import FiniteElementPlant  # noqa: E402
+from workbench.plant import FiniteElementPlant  # noqa: E402
 
 warnings.filterwarnings("ignore")
 N, POSITION, ZETA_C = 50, 0.1, 0.41

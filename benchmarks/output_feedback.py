@@ -35,8 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import workbench as wb  # noqa: E402
 from workbench.core.errors import SolveError  # noqa: E402
-from workbench.policy.switching import Study, simulate  # noqa: E402
-from workbench.report.results import run_study  # noqa: E402
+from workbench.policy import Study, simulate  # noqa: E402
+from workbench.report import run_study  # noqa: E402
 
 SENSORS = (0.2, 0.45, 0.8)
 

@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from workbench.modal.pde import ReactionDiffusion
-from workbench.plant.plants import FiniteElementPlant, ModalPlant
+from workbench.modal import ReactionDiffusion
+from workbench.plant import FiniteElementPlant, ModalPlant
 
 
 def best_of(fn, repeat: int = 5, number: int = 200) -> float:

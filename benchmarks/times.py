@@ -73,7 +73,7 @@ def _cell_seconds(cell) -> float:
 
 
 def time_notebooks(n_cells: int) -> float:
-    from workbench.site.build import execute_notebook
+    from workbench.site import execute_notebook
 
     total = 0.0
     for path in sorted((ROOT / "notebooks").glob("*.ipynb")):

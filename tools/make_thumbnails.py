@@ -29,13 +29,13 @@ sys.path.insert(0, str(ROOT))
 import pandas as pd  # noqa: E402
 
 import workbench as wb  # noqa: E402
-from workbench.plant.convergence import open_loop_study  # noqa: E402
+from workbench.plant import open_loop_study  # noqa: E402
 from workbench.plots.galerkin import plot_convergence  # noqa: E402
 from workbench.plots.mmpc import plot_plan  # noqa: E402
 from workbench.plots.observer import plot_estimate  # noqa: E402
 from workbench.plots.study import plot_arm, plot_profile  # noqa: E402
 from workbench.plots.sweep import plot_benefit_map  # noqa: E402
-from workbench.policy.switching import Study, simulate  # noqa: E402
+from workbench.policy import Study, simulate  # noqa: E402
 from workbench.report.figures import fig2_transfer  # noqa: E402
 
 

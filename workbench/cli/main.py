@@ -10,7 +10,7 @@ file, the options and their limits, that the QP solvers are installed, that the 
 feasible from the start, and that the output folder can be written. Bad input ends with
 exit code 2 and one line naming the option; an unexpected internal error prints one line
 and exit code 1 (``--debug`` shows the traceback). The files appear together, with the
-summary last (:mod:`workbench.outputs`).
+summary last (:mod:`workbench.core.outputs`).
 """
 
 from __future__ import annotations
@@ -301,14 +301,14 @@ def reproduce(
     """Run the study for ``sc`` and write every figure and the summary into ``out``.
 
     The closed loops and the figures are independent pieces of work: ``jobs`` forked
-    workers do them (:mod:`workbench.parallel`); the DMOC figures while the loops run,
+    workers do them (:mod:`workbench.core.parallel`); the DMOC figures while the loops run,
     the study's figures once the loops are done. ``study`` is the scenario's
     :class:`~workbench.policy.Study` if :func:`preflight` built it. ``dmoc`` maps the
     names of :data:`~workbench.report.DMOC_FIGURES` to futures of their PNG bytes when
     they are rendered already (:func:`main` starts them before its checks).
 
     The files are rendered into a staging folder inside ``out`` and appear together at
-    the end (:class:`~workbench.outputs.RunFolder`), the summary last. The summary lists
+    the end (:class:`~workbench.core.outputs.RunFolder`), the summary last. The summary lists
     every file with its SHA-256, the scenario, the workbench version and the time.
     """
     from workbench import __version__, report

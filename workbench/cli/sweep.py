@@ -9,7 +9,7 @@
 writes into ``--out``:
 
 * ``results.parquet``, ``results.csv``: one row per grid point and policy
-  (:func:`workbench.sweep.sweep`);
+  (:func:`workbench.sweeps.sweep`);
 * ``sweep.toml`` (the base scenario) and ``sweep.json`` (grid, steps, policies, versions,
   the command line, row counts);
 * ``cost.png`` (closed-loop cost per policy) and ``benefit.png`` (benefit of moving, when

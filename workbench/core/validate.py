@@ -6,7 +6,7 @@ message that names the argument and says what is allowed, so that a student who
 mistypes a slider value learns what went wrong:
 
 * a value of the wrong *type* (a bool or a string where a number is meant, a list where
-  a pair is meant) raises :class:`~workbench.errors.ArgumentTypeError`, which is both a
+  a pair is meant) raises :class:`~workbench.core.errors.ArgumentTypeError`, which is both a
   :class:`TypeError` and a :class:`ValueError`;
 * a value of the right type but outside the allowed set (negative, NaN, infinite,
   wrong shape) raises :class:`ValueError`.

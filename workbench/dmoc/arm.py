@@ -7,7 +7,7 @@ r"""The actuator arm (2) of the paper (§II-A): :math:`M\ddot q + C\dot q + Kq =
     L(q, v) = \tfrac12 M v^2 - \tfrac12 K q^2, \qquad f = u - C v
 
 are what DMOC (:mod:`workbench.dmoc`) discretizes and what the variational integrator
-(:mod:`workbench.integrator`) steps forward.
+(:mod:`workbench.dmoc.integrator`) steps forward.
 """
 
 from __future__ import annotations

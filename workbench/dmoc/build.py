@@ -70,11 +70,11 @@ Observed convergence (see ``tests/test_dmoc.py``)
     solution converge with order 2 as well.
 
 The arm and its variational integrator
-    :class:`Arm` lives in :mod:`workbench.arm`; stepping the discrete equations (10)
-    forward (:func:`integrate`, :func:`energy`) in :mod:`workbench.integrator`, whose
+    :class:`Arm` lives in :mod:`workbench.dmoc.arm`; stepping the discrete equations (10)
+    forward (:func:`integrate`, :func:`energy`) in :mod:`workbench.dmoc.integrator`, whose
     docstring explains why a variational integrator conserves energy. The units in
-    which the QP is solved are in :mod:`workbench.dmoc_scaling`, the built problem and
-    its solution in :mod:`workbench.dmoc_problem`. All are importable from here too.
+    which the QP is solved are in :mod:`workbench.dmoc.scaling`, the built problem and
+    its solution in :mod:`workbench.dmoc.problem`. All are importable from here too.
 
 DPP
     ``start``, ``end``, ``v_start`` and ``v_end`` are :class:`cvxpy.Parameter` s that

@@ -1,7 +1,7 @@
 r"""A built DMOC transfer problem and its solution (paper §II-A, (10)).
 
 :class:`DMOCProblem` is what :func:`~workbench.dmoc.build_dmoc` returns: the QP (10) in
-physical units, its nondimensional twin (:mod:`workbench.dmoc_scaling`) and
+physical units, its nondimensional twin (:mod:`workbench.dmoc.scaling`) and
 :meth:`DMOCProblem.solve`, which solves the twin, reports infeasibility or a solver
 failure with a hint, and returns a :class:`TransferSolution` in physical units.
 """

@@ -15,7 +15,7 @@ sensors of (12), (22b) and the estimator.
 
 the twin of the actuator's :math:`B_n(q) = \phi_n(q)`. A sensor of finite width uses
 the same ``"box"`` and ``"bump"`` footprints as the actuator
-(:meth:`~workbench.galerkin.ModalModel.input_vector`).
+(:meth:`~workbench.modal.galerkin.ModalModel.input_vector`).
 
 **Observability (the twin of Remark 1).** The modal :math:`\tilde A` is diagonal with
 distinct eigenvalues, so the Popov–Belevitch–Hautus test
@@ -90,7 +90,7 @@ BLIND_TOLERANCE = 1e-9
 
 @dataclass(frozen=True, eq=False)
 class Observer:
-    r"""A steady-state Kalman filter of a :class:`~workbench.galerkin.ModalModel`.
+    r"""A steady-state Kalman filter of a :class:`~workbench.modal.galerkin.ModalModel`.
 
     Build it with :func:`build_observer`. All arrays are read-only.
 

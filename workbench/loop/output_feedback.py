@@ -1,6 +1,6 @@
 r"""Output feedback in the closed loop: the plant read at the sensors, the MPC fed the estimate.
 
-:func:`~workbench.closed_loop.closed_loop` takes an :class:`OutputFeedback` as its
+:func:`~workbench.loop.run.closed_loop` takes an :class:`OutputFeedback` as its
 ``feedback``. At every sample :math:`t_i` the plant's state :math:`s(t_i)` (finite
 elements, say) is read at the point sensors,
 
@@ -9,11 +9,11 @@ elements, say) is read at the point sensors,
     y_j(i) = x_{\text{plant}}(\zeta_j, t_i) + v_j(i), \qquad v(i) \sim \mathcal N(0, \sigma_v^2 I),
 
 so the readings carry every mode the controller's model truncates (**observation
-spillover**), and the Kalman filter of :mod:`workbench.observer` turns them into the
+spillover**), and the Kalman filter of :mod:`workbench.loop.observer` turns them into the
 estimate :math:`\hat x(i|i)` that the MPC and the activation policy receive in place of
 the true modal state. At :math:`t_0` the prior :math:`\hat x(0|-1)` is zero or the
 plant's true modal state (``initial_estimate``), and :math:`\hat x(0|0)` is its
-correction by :math:`y(0)`; afterwards :meth:`~workbench.observer.Observer.update`
+correction by :math:`y(0)`; afterwards :meth:`~workbench.loop.observer.Observer.update`
 predicts with the input and actuator position just applied and corrects with the new
 reading.
 
@@ -26,7 +26,7 @@ factor k the MPC is built with the tightened bounds
 
     x^{min} + k\sigma_c \;\le\; S\,x_i \;\le\; x^{max} - k\sigma_c, \qquad i = 1, \dots, N,
 
-passed through :func:`~workbench.mmpc.build_mmpc`'s ``x_bounds`` (no new MPC parameter).
+passed through :func:`~workbench.mpc.build_mmpc`'s ``x_bounds`` (no new MPC parameter).
 One constant margin over the horizon: it covers the error of the estimate the plan starts
 from, not the open-loop growth of that error along the prediction nor the truncated
 modes' share of :math:`x(\zeta_c)`, which the full-state loop ignores too. A margin

@@ -22,9 +22,9 @@ so that it is comparable between policies and with the MPC's own predicted cost.
 If an MPC problem is infeasible at some step (it should not be when the loop is
 stabilized, but a student can set bounds that make it so), the loop applies the next
 input of the last feasible plan, shifted by one step, and records the status; it
-raises :class:`~workbench.errors.SolveError` only when no feasible plan exists at all.
+raises :class:`~workbench.core.errors.SolveError` only when no feasible plan exists at all.
 
-With a ``feedback`` (:class:`~workbench.output_feedback.OutputFeedback`) the loop runs
+With a ``feedback`` (:class:`~workbench.loop.output_feedback.OutputFeedback`) the loop runs
 output feedback instead: the plant is read at the sensors and the MPC and the schedule
 get the Kalman filter's estimate :math:`\hat x(i|i)` in place of
 :math:`\mathcal{P}_n x_{\text{plant}}(t_i)`; the record keeps both.
@@ -87,7 +87,7 @@ class History:
     fallbacks : int
         MPC solves of the run (the policy's candidates included) whose first answer was
         not certified optimal and that the certified solve decided instead
-        (:attr:`~workbench.mmpc.MMPCProblem.fallbacks`).
+        (:attr:`~workbench.mpc.MMPCProblem.fallbacks`).
     """
 
     t: np.ndarray
@@ -149,11 +149,11 @@ def closed_loop(
     profile is recorded on ``n_grid`` equispaced points. ``fast`` is passed on to
     ``mpc.solve`` (the condensed formulation's direct solver path).
 
-    ``mpc`` is an :class:`~workbench.mmpc.MMPCProblem`: the loop uses its ``model``,
+    ``mpc`` is an :class:`~workbench.mpc.MMPCProblem`: the loop uses its ``model``,
     ``horizon``, ``constraint_point``, the current weights ``Q`` and ``R`` (floats), and
     ``solve(x0, positions, u_prev=...)``.
 
-    ``feedback``, an :class:`~workbench.output_feedback.OutputFeedback`, makes it an
+    ``feedback``, an :class:`~workbench.loop.output_feedback.OutputFeedback`, makes it an
     output-feedback loop (see the module docstring); None (default) is full state.
     """
     T = check.integer_at_least("steps", steps, 1)

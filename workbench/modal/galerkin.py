@@ -64,7 +64,7 @@ from workbench.modal.pde import ReactionDiffusion
 MAX_EXPONENT = 700.0
 #: Bytes of one (quadrature points x modes) basis block of :meth:`ModalModel.project`:
 #: 8 points per panel on max(128, n) panels, 8 bytes a value. Refused above the budget
-#: :data:`workbench._validate.MEMORY_BUDGET_BYTES` (256 MiB: n_modes up to 2048).
+#: :data:`workbench.core.validate.MEMORY_BUDGET_BYTES` (256 MiB: n_modes up to 2048).
 PROJECT_BYTES_PER_VALUE = 8
 ACTUATOR_SHAPES = ("point", "box", "bump")
 
@@ -84,7 +84,7 @@ def check_project_budget(n_modes: int) -> int:
 
     :meth:`ModalModel.project` evaluates all ``n_modes`` eigenfunctions at the
     ``8 * max(128, n_modes)`` quadrature points: :math:`8 n^2` values, 8 bytes each,
-    for large n. That is refused above :data:`workbench._validate.MEMORY_BUDGET_BYTES`
+    for large n. That is refused above :data:`workbench.core.validate.MEMORY_BUDGET_BYTES`
     (256 MiB, n_modes up to 2048). Returns the number of quadrature panels.
     """
     panels = max(128, n_modes)

@@ -3,7 +3,7 @@ r"""The reaction-diffusion PDE of the paper (§II-B), its parameters and its eig
 :class:`ReactionDiffusion` holds :math:`\kappa`, :math:`\eta`, the length and the
 boundary conditions, and gives the eigenvalues :math:`\lambda_n` and the orthonormal
 eigenfunctions :math:`\phi_n` of :math:`\mathcal{A} = \kappa\,\partial_\zeta^2 + \eta`.
-The Galerkin modal model built on them is :mod:`workbench.galerkin`, which also
+The Galerkin modal model built on them is :mod:`workbench.modal.galerkin`, which also
 re-exports this class.
 """
 
@@ -96,7 +96,7 @@ class ReactionDiffusion:
     def check_position(self, name: str, q) -> np.ndarray:
         """Return positions as a float array, or raise if any lies outside [0, l].
 
-        Booleans and strings are refused (:class:`~workbench.errors.ArgumentTypeError`).
+        Booleans and strings are refused (:class:`~workbench.core.errors.ArgumentTypeError`).
         """
         if type(q) is float or type(q) is np.float64:  # the common case, checked cheaply
             if 0.0 <= q <= self.length:  # False for NaN and for infinities

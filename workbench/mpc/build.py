@@ -175,8 +175,8 @@ def build_mmpc(
     formulation : {"sparse", "condensed"}
         ``"sparse"`` (default) keeps the states as variables, as printed above;
         ``"condensed"`` eliminates them along pre-stabilized predictions (see
-        :mod:`workbench.condensed`); its dense data must fit the memory budget
-        :data:`~workbench.condensed.MEMORY_BUDGET_BYTES` (1 GiB, about N = 4700 at
+        :mod:`workbench.mpc.condensing`); its dense data must fit the memory budget
+        :data:`~workbench.mpc.condensing.MEMORY_BUDGET_BYTES` (1 GiB, about N = 4700 at
         15 modes), else a ValueError names the figure.
     solver : str
         An installed CVXPY QP solver (:data:`QP_SOLVERS`). Default ``"CLARABEL"``.
@@ -231,7 +231,7 @@ def build_mmpc(
                 f"horizon = {horizon}: the condensed formulation needs about "
                 f"{need / 2**30:.1f} GiB of dense data per actuator path ({model.n_modes} "
                 f"modes), above its memory budget of {MEMORY_BUDGET_BYTES / 2**30:g} GiB "
-                "(workbench.condensed.MEMORY_BUDGET_BYTES); use formulation='sparse' or a "
+                "(workbench.mpc.condensing.MEMORY_BUDGET_BYTES); use formulation='sparse' or a "
                 "shorter horizon"
             )
     settings = MMPCSettings(

@@ -1,4 +1,4 @@
-"""Input checks and failure hints of :class:`~workbench.mmpc_problem.MMPCProblem`.
+"""Input checks and failure hints of :class:`~workbench.mpc.problem.MMPCProblem`.
 
 Each check raises a :class:`TypeError` (wrong kind of value) or :class:`ValueError`
 (wrong value) that names the argument and says what is allowed.

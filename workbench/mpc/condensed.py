@@ -1,6 +1,6 @@
 r"""The condensed MMPC: states eliminated along pre-stabilized predictions.
 
-With the Riccati feedback of :mod:`workbench.condensed` the plan is
+With the Riccati feedback of :mod:`workbench.mpc.condensing` the plan is
 :math:`u_i = K_i x_i + c_i` and, in the unknowns :math:`z = (c, \epsilon)`, the problem
 (26), (28), (29a)–(29f) reads
 
@@ -368,7 +368,7 @@ def condensed_problem(mpc) -> cp.Problem:
 
 def path_data(mpc, q: np.ndarray) -> CondensedData:
     """The :class:`CondensedData` of the actuator path ``q`` for the current weights of
-    the :class:`~workbench.mmpc_problem.MMPCProblem` ``mpc``."""
+    the :class:`~workbench.mpc.problem.MMPCProblem` ``mpc``."""
     model = mpc.model
     weights = np.zeros(model.n_modes)
     weights[mpc.cost_rows] = 1.0

@@ -35,14 +35,14 @@ a *diagonal* Hessian :math:`\mathrm{diag}(r_i) \ge R`. The constraints (29c)–(
 rows in :math:`c`: :math:`u = U_x x_0 + T c` with :math:`T` unit lower triangular, the
 point values :math:`S x_k = F_k x_0 + H_k c`, and :math:`x_{s,N} = E_x x_0 + E c`.
 :math:`W` weighs the cost modes (``cost_modes``), :math:`w_f` are the exact tail weights
-of :func:`~workbench.mmpc_sparse.terminal_weights`.
+of :func:`~workbench.mpc.sparse.terminal_weights`.
 
 With ``Q = 0`` there is no state cost to build the feedback from; then :math:`K_i` comes
 from the design weights :math:`(R\,I, R)` instead and the cost :math:`R\|u\|^2` is kept
 explicitly (:math:`r_i = 0`, and :math:`R\,T^T T` enters the Hessian).
 
-Everything here is numpy; :mod:`workbench.mmpc_condensed` writes the CVXPY problem and
-:mod:`workbench.mmpc_fast` the direct DAQP path on top of it.
+Everything here is numpy; :mod:`workbench.mpc.condensed` writes the CVXPY problem and
+:mod:`workbench.mpc.fast` the direct DAQP path on top of it.
 """
 
 from __future__ import annotations

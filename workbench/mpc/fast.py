@@ -1,6 +1,6 @@
 r"""The fast path of the condensed MMPC: DAQP hot-started, and its answer certified.
 
-``solve(..., fast=True)`` hands the dense QP of :class:`~workbench.mmpc_condensed.CondensedData`
+``solve(..., fast=True)`` hands the dense QP of :class:`~workbench.mpc.condensed.CondensedData`
 to DAQP's own model object (:class:`daqp.Model`), one per actuator path. The Hessian and
 the constraint rows depend only on the path, so the model is set up once per path and
 each re-solve only updates the linear term and the bounds; DAQP then starts from the
@@ -28,7 +28,7 @@ to the scaled tolerances of :data:`KKT_TOLERANCES`:
   and the dual objective, so it bounds :math:`J(z) - J^\star`.
 
 Otherwise (and whenever DAQP reports anything but optimal or infeasible) the caller falls
-back to a certified solve; see :meth:`workbench.mmpc.MMPCProblem.solve`.
+back to a certified solve; see :meth:`workbench.mpc.MMPCProblem.solve`.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None, ATlam=None) -> Ce
     ``lam`` the multipliers in the same order. ``Hz`` (:math:`Hz`), ``rows``
     (:math:`[z;\ Az]`) and ``ATlam`` (:math:`A^T \lambda_A`) may be passed if already
     computed (the fast path gets them from the structured products of
-    :class:`~workbench.mmpc_condensed.CondensedData`); ``H`` and ``A`` are then not
+    :class:`~workbench.mpc.condensed.CondensedData`); ``H`` and ``A`` are then not
     used. Every residual is one vector operation: no loop over rows.
     """
     nz = z.size

@@ -1,12 +1,12 @@
 r"""The parametrized MMPC problem, :class:`MMPCProblem`: set parameters, solve, certify.
 
-:func:`workbench.mmpc.build_mmpc` builds it. Which paths a solve can take:
+:func:`workbench.mpc.build_mmpc` builds it. Which paths a solve can take:
 
 * ``formulation="sparse"`` (the default): the readable problem of
-  :mod:`workbench.mmpc_sparse` through CVXPY;
+  :mod:`workbench.mpc.sparse` through CVXPY;
 * ``formulation="condensed"``: the pre-stabilized condensed problem of
-  :mod:`workbench.mmpc_condensed` through CVXPY, or, with ``solve(..., fast=True)``,
-  straight to DAQP with a KKT check (:mod:`workbench.mmpc_fast`).
+  :mod:`workbench.mpc.condensed` through CVXPY, or, with ``solve(..., fast=True)``,
+  straight to DAQP with a KKT check (:mod:`workbench.mpc.fast`).
 
 Whatever path runs, a plan is returned as ``"optimal"`` only when it was proven so. An
 uncertified answer (the fast path failing its KKT check, a DAQP error, a solver error or
@@ -91,7 +91,7 @@ class _Result(NamedTuple):
 
 
 class MMPCProblem:
-    r"""The parametrized MMPC problem built by :func:`~workbench.mmpc.build_mmpc`.
+    r"""The parametrized MMPC problem built by :func:`~workbench.mpc.build_mmpc`.
 
     Attributes
     ----------
@@ -199,7 +199,7 @@ class MMPCProblem:
             Only for ``formulation="condensed"``: skip CVXPY and hand the dense QP to
             DAQP's model object, set up once per actuator path and hot-started from the
             previous active set; the answer is kept only if it passes the KKT check of
-            :mod:`workbench.mmpc_fast`, else the certified solve decides.
+            :mod:`workbench.mpc.fast`, else the certified solve decides.
             ``benchmarks/mmpc_solve.py`` measures every path.
 
         Returns
@@ -300,7 +300,7 @@ class MMPCProblem:
         Everything that depends only on the actuator path (the affine maps of the QP's
         vectors, DAQP's model, the stacked rows :math:`[H; A; T\,0]`) is made once per
         path; a re-solve is a few matrix-vector products, the DAQP call and the check.
-        The predicted states are left to :class:`~workbench.mmpc_solution.LazyStates`
+        The predicted states are left to :class:`~workbench.mpc.solution.LazyStates`
         when a bound proves them finite, else computed and checked here.
         """
         with np.errstate(over="ignore", invalid="ignore"):  # overflow is checked below
@@ -394,7 +394,7 @@ class MMPCProblem:
     def condensed_qp(self, x0, positions, u_prev: float = 0.0) -> CondensedQP:
         r"""The condensed problem as a dense QP in :math:`z = (c, \epsilon)`, for any solver.
 
-        See :class:`~workbench.mmpc_condensed.CondensedData`; the plan of a point ``z`` is
+        See :class:`~workbench.mpc.condensed.CondensedData`; the plan of a point ``z`` is
         ``qp.u_of(z)``. Needs ``formulation="condensed"``.
         """
         if self.formulation != "condensed":

@@ -3,7 +3,7 @@ r"""The result of one MMPC solve: :class:`MMPCSolution`, and what its statuses m
 A plan is ``ok`` only when a solver proved it optimal (status ``"optimal"``) and every
 number in it is finite. ``"optimal_inaccurate"`` and iteration-limited results
 (``"user_limit"``) are not plans to apply: the closed loop treats them as failures and
-records them (:mod:`workbench.closed_loop`).
+records them (:mod:`workbench.loop.run`).
 """
 
 from __future__ import annotations
@@ -127,7 +127,7 @@ class LazyStates:
     """The predicted states of a plan, computed by ``fn()`` on first use, then kept.
 
     The caller guarantees they are finite (the fast path checks a bound on them, see
-    :meth:`workbench.mmpc_problem.MMPCProblem.solve`). A pickle holds the array, not
+    :meth:`workbench.mpc.problem.MMPCProblem.solve`). A pickle holds the array, not
     ``fn``.
     """
 

@@ -167,8 +167,8 @@ class PlanFigure:
 
     The axes and lines are made once; :meth:`update` only changes their data, so a
     slider redraw costs the rendering alone (no new axes and ticks). It only reads an
-    :class:`~workbench.mmpc.MMPCSolution` and reconstructs profiles with
-    :meth:`~workbench.galerkin.ModalModel.profile`.
+    :class:`~workbench.mpc.MMPCSolution` and reconstructs profiles with
+    :meth:`~workbench.modal.galerkin.ModalModel.profile`.
     """
 
     def __init__(self, figsize=(8, 5.6)) -> None:
@@ -262,7 +262,7 @@ def mpc_panel(scenario: Scenario | None = None, position: float | None = None, *
 
     Readout: the optimal cost (25)+(26), :math:`\max|u|`, the largest slack, the status,
     the number of unstable modes and the solve time. ``options`` go to
-    :func:`~workbench.mmpc.build_mmpc` (e.g. ``formulation="condensed"``).
+    :func:`~workbench.mpc.build_mmpc` (e.g. ``formulation="condensed"``).
     """
     sc = scenario if scenario is not None else paper_scenario()
     position = sc.start_position if position is None else position

@@ -3,7 +3,7 @@ r"""The output-feedback panel of notebook 06: sensors, noise, n_modes and back-o
 Built like the panels of :mod:`workbench.panels` (a :class:`~workbench.panels.Panel`:
 controls, a readout, figures, and the default figure also as a static PNG). It holds no
 model code: the runs come from :func:`workbench.simulate`, the filter from
-:mod:`workbench.observer`, the figures from :mod:`workbench.plots.observer`.
+:mod:`workbench.loop.observer`, the figures from :mod:`workbench.plots.observer`.
 
 Programmatic use (what the tests do)::
 

@@ -5,8 +5,8 @@ numbers that matter (the optimal cost, the largest input, …) and the figures. 
 control re-solves through the public workbench API and redraws; sliders fire when they
 are released (``continuous_update=False``), and the expensive closed-loop panels wait
 for their *Run* button. This module holds **no model code**: every number comes from
-:mod:`workbench.dmoc`, :mod:`workbench.galerkin`, :mod:`workbench.plant`,
-:mod:`workbench.mmpc`, :mod:`workbench.policy` or :mod:`workbench.report`, and every
+:mod:`workbench.dmoc`, :mod:`workbench.modal.galerkin`, :mod:`workbench.plant`,
+:mod:`workbench.mpc`, :mod:`workbench.policy` or :mod:`workbench.report`, and every
 figure from :mod:`workbench.plots` (plus two small plotting helpers here:
 :class:`PlanFigure`, which redraws an MMPC plan in place for the 150 ms slider target,
 and :func:`plot_decision`).

@@ -132,7 +132,7 @@ def closed_loop_panel(scenario: Scenario | None = None, steps: int = 120, histor
     Readout: closed-loop cost, :math:`\max|u|`, worst violation at :math:`\zeta_c`, final
     :math:`\|x\|`, the number of decisions and of moves.
 
-    ``history``, a :class:`~workbench.closed_loop.History` of the switching policy on
+    ``history``, a :class:`~workbench.loop.run.History` of the switching policy on
     ``scenario`` for ``steps`` samples computed before (e.g. by
     :func:`~workbench.report.run_study`), is shown as the default result instead of
     running the loop again.

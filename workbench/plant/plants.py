@@ -60,7 +60,7 @@ quadrature), the interface every plant shares and :class:`PlantRun` in
 (:func:`sweep_inputs`, :class:`ConvergenceStudy`, :func:`open_loop_study`) is in
 :mod:`workbench.plant.convergence`. All are importable from :mod:`workbench.plant`.
 
-Units as in :mod:`workbench.galerkin`: positions in length units, times in time units.
+Units as in :mod:`workbench.modal.galerkin`: positions in length units, times in time units.
 """
 
 from __future__ import annotations
@@ -347,13 +347,13 @@ class ModalPlant(Plant):
         Sample time :math:`h` > 0, in time units. Default 0.016.
     n_modes : int
         Number of modes kept, >= 1 and at most 2048 (the memory budget of the projection
-        that gives the initial state; see :func:`~workbench.galerkin.check_project_budget`).
+        that gives the initial state; see :func:`~workbench.modal.galerkin.check_project_budget`).
         Default 200.
 
     Attributes
     ----------
     model : ModalModel
-        The underlying :func:`~workbench.galerkin.modal_model`. The state is its modal
+        The underlying :func:`~workbench.modal.galerkin.modal_model`. The state is its modal
         coordinate vector (``dim = n_modes``).
     """
 

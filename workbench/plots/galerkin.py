@@ -1,6 +1,6 @@
 """Figures for the modal reduction (paper §II-B, §II-C) and the high-fidelity plant.
 
-:func:`plot_spectrum` draws the eigenvalues of a :class:`~workbench.galerkin.ModalModel`
+:func:`plot_spectrum` draws the eigenvalues of a :class:`~workbench.modal.galerkin.ModalModel`
 with the unstable (slow) modes marked; :func:`plot_convergence` draws a
 :class:`~workbench.plant.ConvergenceStudy`: the modal solution converging to the
 finite-element plant. They only read results, use the object-oriented matplotlib API,

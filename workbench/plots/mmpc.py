@@ -1,7 +1,7 @@
 r"""Figures of the modal MPC: one plan over its horizon, and a closed-loop run.
 
-These functions only consume an :class:`~workbench.mmpc.MMPCSolution` or a
-:class:`~workbench.closed_loop.History`; they hold no model code. Each returns a
+These functions only consume an :class:`~workbench.mpc.MMPCSolution` or a
+:class:`~workbench.loop.run.History`; they hold no model code. Each returns a
 :class:`matplotlib.figure.Figure` (object-oriented matplotlib, no pyplot state), so they
 work headless and in notebooks alike.
 """
@@ -84,7 +84,7 @@ def plot_history(
     Parameters
     ----------
     hist : History
-        From :func:`workbench.closed_loop.simulate_fixed` (or the policy's loop).
+        From :func:`workbench.loop.run.simulate_fixed` (or the policy's loop).
     u_bounds, x_bounds : (float, float), optional
         The input bounds (29c) and the point-state bounds (29d)–(29e), drawn dashed.
     title : str, optional

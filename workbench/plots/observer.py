@@ -1,7 +1,7 @@
 """Figures of output feedback: observability, the estimate, spillover, full state against output.
 
-These functions only consume results (arrays, a :class:`~workbench.closed_loop.History`,
-the dict of :func:`~workbench.output_feedback.spillover_study`); they hold no model
+These functions only consume results (arrays, a :class:`~workbench.loop.run.History`,
+the dict of :func:`~workbench.loop.output_feedback.spillover_study`); they hold no model
 code. Each returns a :class:`matplotlib.figure.Figure`.
 """
 

@@ -1,6 +1,6 @@
 r"""Figures 3–5 of the paper, the point-state constraint and the comparison of runs.
 
-These functions only consume a :class:`~workbench.closed_loop.History` (or the summary
+These functions only consume a :class:`~workbench.loop.run.History` (or the summary
 of :func:`workbench.report.comparison`); they hold no model code. Each returns a
 slide-sized :class:`matplotlib.figure.Figure` (16:9, text ≥ 14 pt at 1280 px; see
 :mod:`workbench.plots.style`).

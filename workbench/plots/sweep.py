@@ -1,6 +1,6 @@
 r"""Heat maps of a sweep: the closed-loop cost, and the benefit of moving the actuator.
 
-These functions only consume the DataFrame of :func:`~workbench.sweep.sweep`. The maps
+These functions only consume the DataFrame of :func:`~workbench.sweeps.sweep`. The maps
 are drawn over the first two grid fields; if the grid has more fields, the map shows the
 slice at the first value of each of the others (the title says which).
 

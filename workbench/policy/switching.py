@@ -127,7 +127,7 @@ def transfer_table(scenario: Scenario) -> TransferTable:
 
 
 class SwitchingPolicy:
-    """The actuator activation policy as a schedule for :func:`~workbench.closed_loop.closed_loop`.
+    """The actuator activation policy as a schedule for :func:`~workbench.loop.run.closed_loop`.
 
     Call it with ``(step, modal_state, previous_input)``; it returns the actuator path over the MPC
     horizon and records its :class:`Decision` objects in :attr:`decisions`. After a
@@ -370,7 +370,7 @@ def simulate(
         (:class:`SwitchingPolicy`); the run is the same either way.
 
     With ``scenario.sensors`` the loop runs output feedback
-    (:mod:`workbench.output_feedback`): the plant is read at the sensors, the MPC gets
+    (:mod:`workbench.loop.output_feedback`): the plant is read at the sensors, the MPC gets
     the Kalman filter's estimate, and the History records ``estimate`` and
     ``measurements``.
     """

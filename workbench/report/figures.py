@@ -4,7 +4,7 @@ the comparison, each built by name and saved as a slide-sized PNG.
 Each figure has a builder (:func:`study_figure`, :func:`dmoc_figure`) and a pool task
 that builds and saves it (:func:`render_study_figure`, :func:`render_dmoc_figure`), so
 that ``python -m workbench reproduce`` can render them on worker processes
-(:mod:`workbench.parallel`). The plots themselves are in :mod:`workbench.plots`; this
+(:mod:`workbench.core.parallel`). The plots themselves are in :mod:`workbench.plots`; this
 module only chooses what they show. Everything here is importable from
 :mod:`workbench.report` too.
 """

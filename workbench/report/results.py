@@ -4,9 +4,9 @@ r"""The paper's simulation study as a reproducible report (the workbench's main 
 position on the same scenario, and, for the fair comparison, the switching policy from
 every other start position too; :func:`summarize` turns a run into the numbers the
 summary reports; :func:`comparison` gathers them, and
-:func:`workbench.summary_text.explain` writes the summary's text from them, so that no
+:func:`workbench.report.summary_text.explain` writes the summary's text from them, so that no
 sentence of ``summary.md`` can go stale; :func:`write_summary` writes the Markdown/JSON
-summary. The figures are built and saved by :mod:`workbench.report_figures`.
+summary. The figures are built and saved by :mod:`workbench.report.figures`.
 
 Does moving pay? A fixed run at :math:`p` starts with the actuator already at
 :math:`p`. So the fair question is, for every start position :math:`p`: the switching
@@ -14,7 +14,7 @@ policy starting at :math:`p` against the actuator staying at :math:`p`
 (``summary["fair"]``). Comparing the switching run from 0.1 with the actuator fixed at
 0.5 mixes two start positions.
 
-With sensors (output feedback, :mod:`workbench.output_feedback`) the study also runs
+With sensors (output feedback, :mod:`workbench.loop.output_feedback`) the study also runs
 the switching policy with full-state feedback, and, when the scenario backs off the
 point bounds, without the back-off, so that the summary's output-feedback section can
 compare cost, the worst violation of :math:`x(\zeta_c)` on the true plant and the
@@ -90,7 +90,7 @@ def run_study(
     With ``fair`` (the default) the switching policy also runs from every other
     prespecified position, so that each start position has its switching run and its
     fixed run (:attr:`StudyResult.from_start`). The runs are independent: ``jobs`` > 1
-    runs them in that many forked workers (:mod:`workbench.parallel`). ``study`` is the
+    runs them in that many forked workers (:mod:`workbench.core.parallel`). ``study`` is the
     scenario's :class:`~workbench.policy.Study` if one is built already.
     """
     study = Study(scenario) if study is None else study
@@ -121,7 +121,7 @@ def study_runs(scenario: Scenario, fair: bool = True) -> list[tuple]:
 
 
 def study_run(run: tuple, steps: int) -> History | str:
-    """One run of :func:`study_runs` on the :func:`~workbench.parallel.inherited` study.
+    """One run of :func:`study_runs` on the :func:`~workbench.core.parallel.inherited` study.
 
     A fixed run under output feedback that has no feasible MPC plan returns why, as a
     string: from an estimate, a mode the actuator cannot reach is never exactly zero, so
@@ -352,7 +352,7 @@ def _jsonable(obj):
 def write_summary(summary: dict, out: Path) -> tuple[Path, Path]:
     """Write ``summary.md`` and ``summary.json`` into ``out``, each atomically.
 
-    If ``summary["run"]`` holds the run's manifest (:mod:`workbench.outputs`), the
+    If ``summary["run"]`` holds the run's manifest (:mod:`workbench.core.outputs`), the
     Markdown lists its files with their SHA-256 and the JSON adds ``summary.md`` to them.
     """
     md, js = out / "summary.md", out / "summary.json"

@@ -76,8 +76,9 @@ ARM_FIELDS = {"arm_mass", "arm_damping", "arm_stiffness", "dmoc_steps", "alpha"}
 PLANT_FIELDS = {"plant", "plant_resolution"}
 
 #: For each object a :class:`~workbench.policy.Study` builds (the modal model, the MPC,
-#: the plant, the DMOC transfer table), the scenario fields it does not depend on: the
-#: sweep's cache and the panels share an object across scenarios that differ only there.
+#: the plant, the DMOC transfer table, the observer), the scenario fields it does not
+#: depend on: the sweep's cache and the panels share an object across scenarios that
+#: differ only there. The observer is the model's with the sensors and their noise.
 IGNORED_BY = {
     "model": MPC_SETTINGS_FIELDS | POLICY_FIELDS | INITIAL_FIELDS | ARM_FIELDS | PLANT_FIELDS,
     "mpc": POLICY_FIELDS | INITIAL_FIELDS | ARM_FIELDS | PLANT_FIELDS,
@@ -87,6 +88,7 @@ IGNORED_BY = {
     | MPC_SETTINGS_FIELDS
     | INITIAL_FIELDS
     | PLANT_FIELDS,
+    "observer": MPC_SETTINGS_FIELDS | POLICY_FIELDS | INITIAL_FIELDS | ARM_FIELDS | PLANT_FIELDS,
 }
 
 #: Fields that only the activation policy's scores (30) read: no built object depends on
@@ -123,7 +125,7 @@ class Scenario:
         :math:`\zeta_c` of the point-state constraint :math:`r_w = \delta(\zeta - \zeta_c)`.
     slack_weight : float
         Weight :math:`\rho` of the linear (exact) part of the slack penalty; see
-        :func:`~workbench.mmpc.build_mmpc`.
+        :func:`~workbench.mpc.build_mmpc`.
     slack_quadratic_weight : float
         Weight :math:`\sigma` of the quadratic part, the paper's
         :math:`\epsilon^T Q \epsilon` (26).
@@ -172,7 +174,7 @@ class Scenario:
         Nodes of the finite-element plant, or modes of the modal plant.
     sensors : tuple of float
         Point sensor positions :math:`\zeta_j` for output feedback
-        (:mod:`workbench.observer`). Empty, the default, is full-state feedback as in the
+        (:mod:`workbench.loop.observer`). Empty, the default, is full-state feedback as in the
         paper; otherwise the plant is read at the sensors and the MPC gets the Kalman
         filter's estimate.
     measurement_noise : float
@@ -180,7 +182,7 @@ class Scenario:
         the readings and assumed by the filter.
     process_noise : float
         Standard deviation :math:`\sigma_w` of the noise on each modal coordinate per
-        sample that the filter assumes (:data:`~workbench.observer.DEFAULT_PROCESS_NOISE`);
+        sample that the filter assumes (:data:`~workbench.loop.observer.DEFAULT_PROCESS_NOISE`);
         the plant is not disturbed.
     noise_seed : int
         Seed of the measurement noise: the same seed gives a bit-identical run.
@@ -317,7 +319,7 @@ class Scenario:
                 raise ValueError(f"plant_resolution: {err}") from None
 
     def _check_output_feedback(self) -> None:
-        """The fields of output feedback (:mod:`workbench.observer`)."""
+        """The fields of output feedback (:mod:`workbench.loop.observer`)."""
         for v in self.sensors:
             self._in_domain("sensors", v)
         if len(set(self.sensors)) != len(self.sensors):

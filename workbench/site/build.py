@@ -10,7 +10,7 @@ builds, with :func:`build_site`::
     out/site/_static/mathjax/tex-svg-full.js  MathJax 3, shared by the pages
     out/site/_static/thumbnails/*.png       the README thumbnails, where there are some
 
-The pages are the offline pages of :mod:`workbench._html` (figures as images, slider
+The pages are the offline pages of :mod:`workbench.site.html` (figures as images, slider
 panels as the image of their default result, equations typeset by the bundled MathJax),
 so the site works from ``file://`` with no network: open ``index.html`` in a browser, or
 copy the folder to any web server. The notebooks' relative links to each other and to

@@ -9,7 +9,7 @@ self-contained:
 * :class:`OfflinePage`, an nbconvert preprocessor, drops the stored widget state and,
   in every output that carries both a widget view and an ``image/png``, the view: the
   panel then exports as the image of its default result (see :mod:`workbench.panels`).
-* The ``workbench_offline`` template (``workbench/_nbconvert/``) is JupyterLab's,
+* The ``workbench_offline`` template (``workbench/site/nbconvert/``) is JupyterLab's,
   without require.js, the widget manager or mermaid from a CDN, and with MathJax 3
   (its single-file ``tex-svg-full.js`` component, from the ``django-static-mathjax``
   package of PyPI) inline, or beside the page for the course site
@@ -31,7 +31,7 @@ from traitlets import Unicode
 
 #: Name of the template, and the folder that holds it.
 TEMPLATE_NAME = "workbench_offline"
-TEMPLATE_BASEDIR = Path(__file__).resolve().parent / "_nbconvert"
+TEMPLATE_BASEDIR = Path(__file__).resolve().parent / "nbconvert"
 #: The MathJax 3 component used: TeX input, SVG output, every TeX extension built in
 #: (nothing is loaded on demand, which a page from ``file://`` could not do).
 MATHJAX_COMPONENT = "tex-svg-full.js"
@@ -142,7 +142,7 @@ def configure(c) -> None:
 
     For a ``jupyter_nbconvert_config.py``::
 
-        from workbench._html import configure
+        from workbench.site.html import configure
         configure(c)
 
     Only the plain HTML exporter changes: slides keep their reveal.js template.

@@ -15,7 +15,7 @@ start position). Each row holds the closed-loop cost :math:`J_{cl}`, :math:`\max
 worst violation of the point constraint on the plant, the final :math:`\|x\|_{L^2}`, the
 number of moves, of MPC solves and of fallbacks, the wall time, a status and a message.
 
-Every (point, policy) is one Dask task (:func:`~workbench.sweep_worker.run_task`), so
+Every (point, policy) is one Dask task (:func:`~workbench.sweeps.worker.run_task`), so
 rows are computed independently and in any order: the same grid gives the same numbers
 with any number of workers, locally or on a cluster, and each row equals a direct
 :func:`~workbench.policy.simulate` of its scenario.

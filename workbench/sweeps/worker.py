@@ -1,7 +1,7 @@
 r"""What a Dask worker does for one row of a sweep: one scenario, one policy.
 
 A task runs :func:`~workbench.policy.simulate` and reduces its
-:class:`~workbench.closed_loop.History` to the numbers of a row (:func:`run_task`). The
+:class:`~workbench.loop.run.History` to the numbers of a row (:func:`run_task`). The
 objects a scenario builds are expensive next to a short closed loop (building the MPC,
 the plant and the DMOC transfer table takes about as long as 30 closed-loop samples), and
 most of them do not depend on most fields. So every worker process keeps them in small
@@ -45,6 +45,8 @@ from workbench.scenario.definition import IGNORED_BY, Scenario
 #: For each cached object, the scenario fields it does not depend on (declared with
 #: the scenario: :data:`workbench.scenario.definition.IGNORED_BY`).
 IGNORED_FIELDS = IGNORED_BY
+#: The objects a worker keeps (the observer is cheap to build again).
+CACHED_KINDS = ("model", "mpc", "plant", "table")
 
 #: Solvers that keep no state between solves, so that a re-used MPC answers exactly as a
 #: fresh one.
@@ -82,7 +84,7 @@ class LRUCache:
 
 
 #: This process's caches. Each Dask worker process has its own.
-CACHES = {name: LRUCache() for name in IGNORED_FIELDS}
+CACHES = {name: LRUCache() for name in CACHED_KINDS}
 
 
 def cache_key(scenario: Scenario, kind: str) -> tuple:
