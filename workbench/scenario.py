@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _validate as check
+from .dmoc import MAX_STEPS as MAX_DMOC_STEPS
 from .errors import ArgumentTypeError
 from .galerkin import BOUNDARIES, ReactionDiffusion, check_project_budget
 from .mmpc import (
@@ -48,6 +49,53 @@ PLANTS = ("finite_element", "modal")
 
 #: Default weight of the transfer cost in (30); see :attr:`Scenario.transfer_weight`.
 DEFAULT_TRANSFER_WEIGHT = 1e-5
+
+# -- the documented range of every numeric field (checked by Scenario.__post_init__) ----
+#: Most prespecified positions: a run is 2 m_a + 1 closed loops and m_a (m_a - 1) DMOC
+#: transfers, so 2000 positions would run for hours; 20 keeps a run within minutes.
+MAX_POSITIONS = 20
+#: Most sensors: the filter's covariances are (sensors x sensors); 10^5 sensors ran out
+#: of memory. 100 is far past the handful a bar needs.
+MAX_SENSORS = 100
+#: Longest MPC horizon N of a scenario (the condensed QP is N x N).
+MAX_HORIZON = 1000
+#: Most samples between two decisions (the longest run of the command line).
+MAX_DECISION_INTERVAL = 100_000
+#: Largest noise seed (NumPy's generators take any non-negative integer; 64 bits are plenty).
+MAX_NOISE_SEED = 2**63 - 1
+#: Largest magnitude of each real field, ``|value| <= limit`` (``inf`` stays allowed where
+#: the field says so: ``slack_weight``, ``du_max``). Bounds, weights and the arm's
+#: constants get 10^6, 10^6 times their paper values or more; the slack weights, whose
+#: defaults are 10^5 and 10^2, get 10^9.
+FIELD_LIMITS = {
+    "kappa": 1e6,
+    "eta": 1e6,
+    "length": 1e3,
+    "dt": 1e3,
+    "Q": 1e6,
+    "R": 1e6,
+    "u_bounds": 1e6,
+    "x_bounds": 1e6,
+    "slack_weight": 1e9,
+    "slack_quadratic_weight": 1e9,
+    "du_weight": 1e6,
+    "du_max": 1e6,
+    "initial_amplitude": 1e6,
+    "initial_wavenumber": 1e3,
+    "arm_mass": 1e6,
+    "arm_damping": 1e6,
+    "arm_stiffness": 1e6,
+    "transfer_weight": 1e6,
+    "measurement_noise": 1e6,
+    "process_noise": 1e6,
+    "backoff": 1e3,
+}
+#: Smallest value of the fields whose small values blow a product up: the modal
+#: eigenvalues grow as (π / length)², the arm's forces as 1 / (dmoc_steps dt)².
+FIELD_MINIMA = {"length": 1e-3, "dt": 1e-6}
+#: Largest value of each product of fields that feeds a solver
+#: (:meth:`Scenario.products`): its data stay finite, and far from overflow.
+MAX_PRODUCT = 1e15
 
 
 @dataclass(frozen=True)
@@ -217,7 +265,7 @@ class Scenario:
         ReactionDiffusion(self.kappa, self.eta, self.length, self.boundary)  # validates them
         check.integer_at_least("n_modes", self.n_modes, 1)
         check.positive("dt", self.dt)
-        check.integer_at_least("horizon", self.horizon, 1)
+        check.integer_in_range("horizon", self.horizon, 1, MAX_HORIZON)
         check.nonnegative("Q", self.Q)
         check.positive("R", self.R)
         # Hard bounds: both sides finite; (inf, inf) would silently mean "no bound".
@@ -237,16 +285,105 @@ class Scenario:
         check.positive("arm_mass", self.arm_mass)
         check.nonnegative("arm_damping", self.arm_damping)
         check.nonnegative("arm_stiffness", self.arm_stiffness)
-        check.integer_at_least("dmoc_steps", self.dmoc_steps, 2)
+        check.integer_in_range("dmoc_steps", self.dmoc_steps, 2, MAX_DMOC_STEPS)
         check.in_interval("alpha", self.alpha, 0.0, 1.0)
         check.nonnegative("transfer_weight", self.transfer_weight)
-        check.integer_at_least("decision_interval", self.decision_interval, 1)
+        check.integer_in_range(
+            "decision_interval", self.decision_interval, 1, MAX_DECISION_INTERVAL
+        )
         check.one_of("mpc_formulation", self.mpc_formulation, FORMULATIONS)
         if not isinstance(self.mpc_solver, str) or self.mpc_solver.upper() not in QP_SOLVERS:
             raise ValueError(f"mpc_solver must be one of {QP_SOLVERS}, got {self.mpc_solver!r}")
         check.one_of("plant", self.plant, PLANTS)
         self._check_plant_resolution()
         self._check_output_feedback()
+        self._check_ranges()
+        self._check_products()
+
+    def _check_ranges(self) -> None:
+        """Every real field within :data:`FIELD_LIMITS` and :data:`FIELD_MINIMA`."""
+        for name, limit in FIELD_LIMITS.items():
+            value = getattr(self, name)
+            for v in value if isinstance(value, tuple) else (value,):
+                if abs(v) > limit and not (math.isinf(v) and name in ("slack_weight", "du_max")):
+                    raise ValueError(
+                        f"{name} must be at most {limit:g} in magnitude (its documented "
+                        f"range: {field_range(name)}), got {v!r}"
+                    )
+        for name, low in FIELD_MINIMA.items():
+            if getattr(self, name) < low:
+                raise ValueError(
+                    f"{name} must be at least {low:g} (its documented range: "
+                    f"{field_range(name)}), got {getattr(self, name)!r}"
+                )
+
+    def products(self) -> list[tuple[str, str, float]]:
+        r"""The products of fields that feed the solvers: ``(field, what, value)``.
+
+        With :math:`S` the state's scale (the larger of :math:`|x^{min}|, |x^{max}|` and
+        the initial amplitude), :math:`U = \max |u_{bounds}|`, the transfer time
+        :math:`T = N_d h` and the arm's force scale
+
+        .. math::
+
+            F = \frac{M l}{T^2} + \frac{C l}{T} + K l ,
+
+        they are :math:`Q S^2`, :math:`R U^2`, :math:`P (2U)^2`, :math:`\rho S`,
+        :math:`\sigma S^2` (the MPC's cost terms), :math:`e^{\lambda_0 h N}` (the growth
+        of the slowest mode over the horizon, in the condensed predictions), :math:`F`
+        (the DMOC constraints) and :math:`w F^2 T` (the weighted transfer cost in (30)).
+        :meth:`__post_init__` refuses a scenario where one exceeds :data:`MAX_PRODUCT`.
+        """
+        state = max(abs(v) for v in (*self.x_bounds, self.initial_amplitude))
+        u = max(abs(v) for v in self.u_bounds)
+        T = self.dmoc_steps * self.dt
+        length = self.length
+        force = (
+            self.arm_mass * length / T**2 + self.arm_damping * length / T
+        ) + self.arm_stiffness * length
+        lam0 = float(self.pde.eigenvalues(1)[0])
+        exponent = max(lam0, 0.0) * self.dt * self.horizon
+        growth = math.exp(exponent) if exponent < 700 else math.inf
+        rows = [
+            (
+                "Q",
+                "Q x S^2 (S: the larger of |x_bounds| and |initial_amplitude|)",
+                self.Q * state**2,
+            ),
+            ("R", "R x max|u_bounds|^2", self.R * u**2),
+            ("du_weight", "du_weight x (2 max|u_bounds|)^2", self.du_weight * (2 * u) ** 2),
+            (
+                "slack_quadratic_weight",
+                "slack_quadratic_weight x S^2",
+                self.slack_quadratic_weight * state**2,
+            ),
+            (
+                "eta",
+                "exp(lambda_0 dt horizon), the slowest mode's growth over the horizon",
+                growth,
+            ),
+            (
+                "arm_mass",
+                "the arm's force scale M l/T^2 + C l/T + K l (T = dmoc_steps x dt)",
+                force,
+            ),
+            (
+                "transfer_weight",
+                "transfer_weight x F^2 T, the scale of the weighted transfer cost",
+                self.transfer_weight * force**2 * T,
+            ),
+        ]
+        if math.isfinite(self.slack_weight):
+            rows.append(("slack_weight", "slack_weight x S", self.slack_weight * state))
+        return rows
+
+    def _check_products(self) -> None:
+        for name, what, value in self.products():
+            if not value <= MAX_PRODUCT:  # also NaN
+                raise ValueError(
+                    f"{name}: {what} is {value:.3g}, above {MAX_PRODUCT:g}, the limit of the "
+                    "products of fields that feed the solvers; choose smaller magnitudes"
+                )
 
     def _check_plant_resolution(self) -> None:
         try:
@@ -273,13 +410,17 @@ class Scenario:
 
     def _check_output_feedback(self) -> None:
         """The fields of output feedback (:mod:`workbench.observer`)."""
+        if len(self.sensors) > MAX_SENSORS:
+            raise ValueError(
+                f"sensors must hold at most {MAX_SENSORS} positions, got {len(self.sensors)}"
+            )
         for v in self.sensors:
             self._in_domain("sensors", v)
         if len(set(self.sensors)) != len(self.sensors):
             raise ValueError(f"sensors must be distinct, got duplicates in {self.sensors}")
         check.nonnegative("measurement_noise", self.measurement_noise)
         check.nonnegative("process_noise", self.process_noise)
-        check.integer_at_least("noise_seed", self.noise_seed, 0)
+        check.integer_in_range("noise_seed", self.noise_seed, 0, MAX_NOISE_SEED)
         check.one_of("initial_estimate", self.initial_estimate, INITIAL_ESTIMATES)
         check.nonnegative("backoff", self.backoff)
 
@@ -287,6 +428,11 @@ class Scenario:
         p = self.positions
         if len(p) < 1:
             raise ValueError("positions must hold at least one actuator position")
+        if len(p) > MAX_POSITIONS:
+            raise ValueError(
+                f"positions must hold at most {MAX_POSITIONS} actuator positions (a run is "
+                f"2 m_a + 1 closed loops and m_a (m_a - 1) DMOC transfers), got {len(p)}"
+            )
         for v in p:
             self._in_domain("positions", v)
         if len(set(p)) != len(p):
@@ -347,6 +493,27 @@ def _toml_value(v) -> str:
     if isinstance(v, tuple):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def field_range(name: str) -> str:
+    """The documented range of a numeric field beyond its sign, as the help shows it."""
+    counts = {"positions": MAX_POSITIONS, "sensors": MAX_SENSORS}
+    parts = []
+    if name in counts:
+        parts.append(f"at most {counts[name]} entries")
+    if name in FIELD_LIMITS:
+        parts.append(f"|value| <= {FIELD_LIMITS[name]:g}")
+    if name in FIELD_MINIMA:
+        parts.append(f">= {FIELD_MINIMA[name]:g}")
+    integers = {
+        "horizon": (1, MAX_HORIZON),
+        "dmoc_steps": (2, MAX_DMOC_STEPS),
+        "decision_interval": (1, MAX_DECISION_INTERVAL),
+        "noise_seed": (0, MAX_NOISE_SEED),
+    }
+    if name in integers:
+        parts.append("{} to {}".format(*integers[name]))
+    return ", ".join(parts)
 
 
 def paper_scenario() -> Scenario:
@@ -439,10 +606,16 @@ __all__ = [
     "BOUNDARIES",
     "DEFAULT_TRANSFER_WEIGHT",
     "FIELD_HELP",
+    "FIELD_LIMITS",
+    "FIELD_MINIMA",
     "INITIAL_ESTIMATES",
     "INITIAL_PROFILES",
+    "MAX_POSITIONS",
+    "MAX_PRODUCT",
+    "MAX_SENSORS",
     "PLANTS",
     "Scenario",
+    "field_range",
     "load_scenario",
     "paper_scenario",
     "scenario_from_dict",
