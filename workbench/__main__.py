@@ -6,11 +6,19 @@ loaded from a TOML file (``--scenario my.toml``); options given after it overrid
 file.
 
 Before the first file is written the job checks everything the run needs: the scenario
-file, the options and their limits, that the QP solvers are installed, that the MPC is
-feasible from the start, and that the output folder can be written. Bad input ends with
-exit code 2 and one line naming the option; an unexpected internal error prints one line
-and exit code 1 (``--debug`` shows the traceback). The files appear together, with the
-summary last (:mod:`workbench.outputs`).
+file, the options and their limits (every number has a documented range,
+:data:`~workbench.scenario.FIELD_LIMITS`, and the products of fields that feed the
+solvers stay below :data:`~workbench.scenario.MAX_PRODUCT`), that the QP solvers are
+installed, that the MPC is feasible from the start, and that every path the run writes
+(``--out``, ``--save-scenario``) can be written. Bad input ends with exit code 2 and one
+line naming the option. A write the system refuses (a full disk, a quota, a read-only
+file system) ends with exit code 1 and one line naming the folder and the cause; an
+unexpected internal error prints one line and exit code 1 (``--debug`` shows the
+traceback). The files appear together, with the summary last (:mod:`workbench.outputs`).
+
+SIGINT and SIGTERM stop the job at any moment with exit code 130 or 143 and no
+traceback, leaving the output folder as it was; once the new run is committed (its files
+renamed into place), the job ends with 0 whatever signal follows.
 """
 
 from __future__ import annotations
@@ -18,20 +26,31 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime as _dt
+import errno
 import re
 import signal
 import sys
 import traceback
 from pathlib import Path
 
-from ._startup import defer_scipy_stats
+from ._startup import defer_scipy_stats, exit_on_signals
 
+if __name__ == "__main__":  # python -m workbench: a signal during the imports ends it now
+    exit_on_signals()
 defer_scipy_stats()  # before anything imports CVXPY: saves a second of every run
 
 from ._threads import blas_threads  # noqa: E402
 from .errors import SolveError  # noqa: E402
-from .parallel import WorkerPool  # noqa: E402
-from .scenario import FIELD_HELP, Scenario, load_scenario, paper_scenario, scenario_from_dict  # noqa: E402
+from .parallel import MAX_JOBS_PER_CORE, WorkerPool, max_jobs  # noqa: E402
+from .scenario import (  # noqa: E402
+    FIELD_HELP,
+    MAX_PRODUCT,
+    Scenario,
+    field_range,
+    load_scenario,
+    paper_scenario,
+    scenario_from_dict,
+)
 
 #: Upper limit of --steps: 10^5 samples keep the recorded history below ~1 GiB.
 MAX_STEPS = 100_000
@@ -39,6 +58,10 @@ MAX_STEPS = 100_000
 _FLAGS = {"--no-progress", "--debug", "-h", "--help"}
 #: A value that starts with "-" but is a number or a list of numbers ("-9,9", "-inf,2").
 _NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+#: Causes of a refused write that are the machine's, not the workbench's: one line, exit 1.
+DISK_ERRORS = frozenset(
+    {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG, errno.EIO, errno.EACCES, errno.EPERM}
+)
 
 
 class BadInput(ValueError):
@@ -52,7 +75,13 @@ def flag_of(field: str) -> str:
 
 def _parse_value(text: str, default):
     if isinstance(default, tuple):
-        return [float(v) for v in text.replace(" ", "").split(",") if v]
+        if not text.strip():
+            return []  # "--sensors ''": none
+        items = text.replace(" ", "").split(",")
+        empty = [i + 1 for i, v in enumerate(items) if not v]
+        if empty:
+            raise ValueError(f"item {empty[0]} is empty")
+        return [float(v) for v in items]
     if isinstance(default, bool):
         return text.lower() in ("1", "true", "yes")
     if isinstance(default, int):
@@ -83,6 +112,17 @@ def build_parser() -> argparse.ArgumentParser:
             "position, then write Fig. 2 (DMOC transfer), the energy behaviour of the "
             "variational integrator, Figs. 3-5, the constraint at ζ_c and summary.md/.json."
         ),
+        epilog=(
+            "Limits: every scenario number has the range its option shows; besides, each "
+            "product of fields that feeds a solver (Q S^2, R U^2, du_weight (2U)^2, "
+            "slack_weight S, slack_quadratic_weight S^2 with S and U the state's and the "
+            "input's scales; the slowest mode's growth exp(lambda_0 dt horizon) over the "
+            "horizon; the arm's force scale F = M l/T^2 + C l/T + K l with T = dmoc_steps "
+            f"dt, and transfer_weight F^2 T) must be at most {MAX_PRODUCT:g}. Bad input "
+            "exits with 2 and one line naming the option, before anything is written; a "
+            "refused write (full disk, quota, read-only) exits with 1 and one line naming "
+            "the folder and the cause; SIGINT and SIGTERM exit with 130 and 143."
+        ),
     )
     rep.add_argument("--out", default="figures", help="output folder (default: figures)")
     rep.add_argument(
@@ -91,12 +131,17 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"closed-loop samples, 1 to {MAX_STEPS} (default 250 = 4 time units)",
     )
     rep.add_argument("--scenario", help="load the scenario from a TOML file")
-    rep.add_argument("--save-scenario", help="also write the scenario used as TOML")
+    rep.add_argument(
+        "--save-scenario",
+        help="also write the scenario used as TOML, after the run (its folder must exist, "
+        "or be --out)",
+    )
     rep.add_argument(
         "--jobs",
         default=None,
-        help="worker processes for the closed loops and the figures (default: the cores "
-        "this process may use; 1 runs everything in this process)",
+        help="worker processes for the closed loops and the figures, 1 to "
+        f"{MAX_JOBS_PER_CORE} x the cores ({max_jobs()} here) (default: the cores this "
+        "process may use; 1 runs everything in this process)",
     )
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     rep.add_argument(
@@ -109,11 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
     for f in dataclasses.fields(Scenario):
         default = getattr(paper, f.name)
         shown = ",".join(f"{v:g}" for v in default) if isinstance(default, tuple) else default
+        limits = field_range(f.name)
         group.add_argument(
             flag_of(f.name),
             dest=f"field_{f.name}",
             metavar=type(default).__name__.upper(),
-            help=f"{FIELD_HELP[f.name]} (default {shown})",
+            help=f"{FIELD_HELP[f.name]}{'; ' + limits if limits else ''} (default {shown})",
         )
     from . import sweep_cli  # python -m workbench sweep: parameter sweeps on Dask
 
@@ -173,8 +219,9 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
             continue
         try:
             overrides[f.name] = _parse_value(text, getattr(sc, f.name))
-        except ValueError:
-            raise BadInput(f"{flag_of(f.name)}: cannot read {text!r}") from None
+        except ValueError as err:
+            why = f" ({err})" if "is empty" in str(err) else ""
+            raise BadInput(f"{flag_of(f.name)}: cannot read {text!r}{why}") from None
     if not overrides:
         return sc
     try:
@@ -216,8 +263,11 @@ def _jobs(text: str | None) -> int:
         jobs = int(text)
     except ValueError:
         jobs = 0
-    if jobs < 1:
-        raise BadInput(f"--jobs must be a whole number >= 1, got {text!r}")
+    if not 1 <= jobs <= max_jobs():
+        raise BadInput(
+            f"--jobs must be a whole number from 1 to {max_jobs()} ({MAX_JOBS_PER_CORE} x "
+            f"the cores), got {text!r}"
+        )
     return jobs
 
 
@@ -254,21 +304,19 @@ def read_options(args: argparse.Namespace) -> tuple[Scenario, int, int]:
 
 
 def check_run(args: argparse.Namespace, sc: Scenario):
-    """The rest of the checks: solvers, output folders, a feasible start.
+    """The rest of the checks: every path the run writes, the solvers, a feasible start.
 
     Returns the built :class:`~workbench.policy.Study`. Writes nothing.
     """
-    from .outputs import check_output_folder
+    from .outputs import check_output_file, check_output_folder
 
-    check_solvers(sc)
     try:
         check_output_folder(args.out, "--out")
         if args.save_scenario is not None:
-            check_output_folder(Path(args.save_scenario).parent or ".", "--save-scenario")
-            if Path(args.save_scenario).is_dir():
-                raise BadInput(f"--save-scenario {args.save_scenario!r} is a folder")
+            check_output_file(args.save_scenario, "--save-scenario", out=args.out)
     except ValueError as err:
         raise BadInput(str(err)) from None
+    check_solvers(sc)
     return check_feasible_start(sc)
 
 
@@ -336,15 +384,25 @@ def reproduce(
         }
         report.write_summary(summary, stage)
         _stop_if_signalled()
-        return run.commit()
+        return run.commit(on_commit=_committed)
 
 
 #: the signals received during this run (see :func:`_terminate`)
 _SIGNALLED: list[int] = []
+#: "committed": the run's files are in place; "ending": main is reporting how it ended.
+#: In either state a signal is remembered but no longer stops anything.
+_STATE: set[str] = set()
+
+
+def _committed() -> None:
+    _STATE.add("committed")
 
 
 def _terminate(signum, frame):
     """Stop the run (SIGINT, SIGTERM): raise KeyboardInterrupt, and remember the signal.
+
+    Once the run is committed, or once :func:`main` reports how it ended, the signal is
+    only remembered: the job ends as it was going to (exit 0 after a commit).
 
     Python drops an exception raised in an at-fork hook ("Exception ignored in ..."),
     and that is where this handler runs when the signal arrives while a pool forks its
@@ -352,7 +410,8 @@ def _terminate(signum, frame):
     after its loops and before it places its files.
     """
     _SIGNALLED.append(signum)
-    raise KeyboardInterrupt(f"signal {signum}")
+    if not _STATE:
+        raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _stop_if_signalled() -> None:
@@ -360,20 +419,53 @@ def _stop_if_signalled() -> None:
         raise KeyboardInterrupt(f"signal {_SIGNALLED[0]}")
 
 
-def main(argv: list[str] | None = None) -> int:
+def _folder_of(err: OSError, out: Path) -> Path:
+    """The folder a refused write was for: the output folder for its staging folder."""
+    if not err.filename:
+        return out
+    folder = Path(err.filename).parent
+    while folder.name.startswith(".staging-"):
+        folder = folder.parent
+    return folder
+
+
+def _internal_error(err: BaseException, debug: bool) -> int:
+    if debug:
+        traceback.print_exception(err)
+    print(
+        f"python -m workbench reproduce: internal error: {type(err).__name__}: "
+        f"{' '.join(str(err).split())} (run again with --debug for the traceback)",
+        file=sys.stderr,
+    )
+    return 1
+
+
+def main(argv: list[str] | None = None, *, restore_signals: bool = True) -> int:
+    """Run the command line; return the exit status.
+
+    ``restore_signals=False`` (``python -m workbench``) leaves SIGINT and SIGTERM ignored
+    on return instead of restoring the caller's handlers: the status is decided, and a
+    signal between the return and the process's exit must not change it.
+    """
     parser = build_parser()
     argv = normalize_argv(list(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)
     if args.command == "sweep":
         from . import sweep_cli
 
+        if not restore_signals:  # the sweep handles Ctrl-C itself (it saves its rows)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+                signal.signal(signal.SIGINT, signal.default_int_handler)
         return sweep_cli.main(args)
 
     rep = _reproduce_parser(parser)
     _SIGNALLED.clear()
+    _STATE.clear()
     previous = signal.signal(signal.SIGTERM, _terminate)
-    catch_int = signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    if catch_int:  # an ignored Ctrl-C (a job started with &) stays ignored
+    previous_int = signal.getsignal(signal.SIGINT)
+    catch_int = previous_int is not signal.SIG_IGN  # a job started with & ignores Ctrl-C
+    if catch_int:
         signal.signal(signal.SIGINT, _terminate)
     try:
         try:
@@ -404,34 +496,53 @@ def main(argv: list[str] | None = None) -> int:
             written = reproduce(sc, Path(args.out), steps, not args.no_progress, jobs, study, dmoc)
         if args.save_scenario is not None:
             sc.save(args.save_scenario)
+        _STATE.add("ending")
+        for path in written:
+            print(path)
+        return 0
     except KeyboardInterrupt:
+        _STATE.add("ending")
+        if "committed" in _STATE:  # a KeyboardInterrupt of another origin, after the commit
+            return 0
         print(
             "python -m workbench reproduce: interrupted; the output folder holds the earlier "
-            "run or the whole of this one (see summary.json), never a mix",
+            "run, as it was",
             file=sys.stderr,
         )
-        return 130
+        return 128 + (_SIGNALLED[0] if _SIGNALLED else signal.SIGINT)
     except (ValueError, SolveError) as err:
+        _STATE.add("ending")
         message = " ".join(_flag_message(str(err)).split())  # one line
         print(f"python -m workbench reproduce: error: {message}", file=sys.stderr)
         return 2
-    except Exception as err:  # noqa: BLE001 (one line, not a traceback, for a user)
-        if args.debug:
-            traceback.print_exc()
+    except OSError as err:
+        _STATE.add("ending")
+        if err.errno not in DISK_ERRORS:
+            return _internal_error(err, args.debug)
+        name = errno.errorcode.get(err.errno, str(err.errno))
+        if "committed" in _STATE:
+            kept = "the run's files are in place, only this one is missing"
+        else:
+            kept = "the output folder holds the earlier run, as it was"
         print(
-            f"python -m workbench reproduce: internal error: {type(err).__name__}: "
-            f"{' '.join(str(err).split())} (run again with --debug for the traceback)",
+            f"python -m workbench reproduce: error: cannot write into "
+            f"{str(_folder_of(err, Path(args.out)))!r}: {err.strerror} ({name}); {kept}",
             file=sys.stderr,
         )
         return 1
+    except Exception as err:  # noqa: BLE001 (one line, not a traceback, for a user)
+        _STATE.add("ending")
+        return _internal_error(err, args.debug)
     finally:
-        signal.signal(signal.SIGTERM, previous)
-        if catch_int:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
-    for path in written:
-        print(path)
-    return 0
+        _STATE.add("ending")
+        if restore_signals:
+            signal.signal(signal.SIGTERM, previous)
+            if catch_int:
+                signal.signal(signal.SIGINT, previous_int)
+        else:
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(restore_signals=False))

@@ -1,4 +1,12 @@
-"""Start-up of the command line's process: leave out an import no run uses.
+"""Start-up of the command line's process: answer signals at once, leave out an import.
+
+:func:`exit_on_signals` makes SIGINT and SIGTERM end the process with status 130 or 143
+and one line, no traceback, from the first line of ``workbench/__main__.py`` until
+:func:`workbench.__main__.main` installs the handlers of the run: the imports take a
+second or more, and nothing is written during them. (A signal in the few milliseconds
+before Python runs that line, while the interpreter itself starts, still gets the
+interpreter's default: killed by the signal.)
+
 
 ``import cvxpy`` (up to CVXPY 1.9.3; 1.9.4 no longer does) imports :mod:`scipy.stats`,
 only for ``scipy.stats.entropy`` in one atom (``quantum_rel_entr``) that the workbench
@@ -15,8 +23,22 @@ from __future__ import annotations
 import importlib
 import importlib.machinery
 import importlib.util
+import os
+import signal
 import sys
 import types
+
+
+def _exit_now(signum, frame) -> None:
+    os.write(2, b"python -m workbench: interrupted while starting; nothing was written\n")
+    os._exit(128 + signum)
+
+
+def exit_on_signals() -> None:
+    """SIGTERM, and SIGINT unless it is ignored, end the process at once: 128 + signal."""
+    signal.signal(signal.SIGTERM, _exit_now)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _exit_now)
 
 
 class _DeferredStats(types.ModuleType):

@@ -34,6 +34,7 @@ import os
 import shutil
 import signal
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 #: Name of the lock file inside an output folder.
@@ -52,7 +53,8 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder.
 
     The temporary file is flushed to disk and renamed over ``path``; on any failure it
-    is removed and ``path`` is left as it was.
+    is removed and ``path`` is left as it was. An :class:`OSError` (a full disk, say)
+    names ``path`` in its ``filename`` when the system call did not.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -63,9 +65,11 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(err, OSError) and err.filename is None and err.errno is not None:
+            raise OSError(err.errno, err.strerror, str(path)) from err
         raise
     return path
 
@@ -126,6 +130,35 @@ def check_output_folder(out: str | Path, flag: str = "--out") -> Path:
     except OSError as err:
         raise OutputError(
             f"{flag} {str(path)!r}: cannot write into {str(probe_dir)!r} ({err.strerror or err})"
+        ) from None
+    return path
+
+
+def check_output_file(path: str | Path, flag: str, out: str | Path | None = None) -> Path:
+    """Return ``path`` if a run can write the file there, else raise :class:`OutputError`.
+
+    The name must not be empty or name a folder, and its folder must exist and accept a
+    new file (checked by creating and removing one). The file's folder may also be the
+    run's output folder ``out``, which the run creates: then ``out`` is checked.
+    """
+    if path is None or not str(path).strip():
+        raise OutputError(f"{flag} must name a file, got an empty name")
+    path = Path(path)
+    if path.is_dir() or str(path).endswith(os.sep):
+        raise OutputError(f"{flag} {str(path)!r} is a folder, not a file")
+    folder = path.parent
+    if out is not None and folder.resolve() == Path(out).resolve():
+        check_output_folder(out, flag)
+        return path
+    if not folder.exists():
+        raise OutputError(f"{flag} {str(path)!r}: the folder {str(folder)!r} does not exist")
+    if not folder.is_dir():
+        raise OutputError(f"{flag} {str(path)!r}: {str(folder)!r} is a file, not a folder")
+    try:
+        _probe(folder)
+    except OSError as err:
+        raise OutputError(
+            f"{flag} {str(path)!r}: cannot write into {str(folder)!r} ({err.strerror or err})"
         ) from None
     return path
 
@@ -216,12 +249,19 @@ class RunFolder:
         return sorted(p for p in self.staging.iterdir() if p.is_file())
 
     # -- commit ---------------------------------------------------------------------
-    def commit(self, last: tuple[str, ...] = ("summary.md", MANIFEST_NAME)) -> list[Path]:
+    def commit(
+        self,
+        last: tuple[str, ...] = ("summary.md", MANIFEST_NAME),
+        on_commit: Callable[[], None] | None = None,
+    ) -> list[Path]:
         """Move every staged file into the folder, the files ``last`` at the end.
 
         The files of the previous run that this run does not rewrite (read from the old
         ``summary.json``) are removed, so nothing of an older run looks current.
-        Returns the final paths in the order they were placed.
+        ``on_commit`` is called once every file is in place, while SIGINT and SIGTERM are
+        still blocked (the command line marks its run as done there, so that a signal
+        held until then no longer stops it). Returns the final paths in the order they
+        were placed.
         """
         names = [p.name for p in self.staged_files()]
         order = [n for n in names if n not in last] + [n for n in last if n in names]
@@ -243,7 +283,9 @@ class RunFolder:
             _fsync_dir(self.out)
             marker.unlink()
             _fsync_dir(self.out)
-        self.committed = placed
+            self.committed = placed
+            if on_commit is not None:
+                on_commit()
         return placed
 
 

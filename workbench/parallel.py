@@ -17,6 +17,7 @@ either way, up to rounding (a worker's MPC re-solves are hot-started from its ow
 earlier solves).
 
 Every worker limits BLAS to one thread, so that ``jobs`` workers use ``jobs`` cores.
+A pool has at most :func:`max_jobs` workers: :data:`MAX_JOBS_PER_CORE` per core.
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ from ._threads import LIBRARY_BLAS_THREADS
 
 _INHERITED: dict[str, object] = {}
 
+#: Most worker processes per core of the machine (``--jobs 100000`` forked 700 workers).
+MAX_JOBS_PER_CORE = 4
+
 
 def inherited(name: str):
     """An object the pool's creator passed to :class:`WorkerPool` as ``name=...``."""
@@ -43,6 +47,11 @@ def default_jobs() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         return os.cpu_count() or 1
+
+
+def max_jobs() -> int:
+    """The most worker processes a pool may have: :data:`MAX_JOBS_PER_CORE` per core."""
+    return MAX_JOBS_PER_CORE * (os.cpu_count() or 1)
 
 
 def can_fork() -> bool:
@@ -68,7 +77,7 @@ class WorkerPool:
     Parameters
     ----------
     jobs : int
-        Worker processes, >= 1.
+        Worker processes, 1 to :func:`max_jobs`.
     background : bool
         Fork a worker even for ``jobs=1``, so that the caller goes on with other work
         while the tasks run (where fork is available). Default False.
@@ -81,7 +90,7 @@ class WorkerPool:
     """
 
     def __init__(self, jobs: int, background: bool = False, **inherit) -> None:
-        self.jobs = check.integer_at_least("jobs", jobs, 1)
+        self.jobs = check.integer_in_range("jobs", jobs, 1, max_jobs())
         if not isinstance(background, bool):
             raise TypeError(f"background must be True or False, got {background!r}")
         self.background = background
