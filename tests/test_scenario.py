@@ -2,6 +2,7 @@
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import workbench as wb
+from workbench import scenario
 from workbench.scenario import Scenario, load_scenario, scenario_from_dict
 
 
@@ -107,3 +109,96 @@ def test_every_field_has_command_line_help():
     from workbench.scenario import FIELD_HELP
 
     assert set(FIELD_HELP) == {f.name for f in dataclasses.fields(Scenario)}
+
+
+# -- the documented ranges and the products that feed the solvers (issue 21) -----------
+
+
+@pytest.mark.parametrize("name", sorted(scenario.FIELD_LIMITS))
+def test_every_real_field_above_its_documented_limit_is_refused_naming_it(name):
+    limit = scenario.FIELD_LIMITS[name]
+    value = limit * (1 + 1e-9)
+    paper = getattr(wb.paper_scenario(), name)
+    change = (-value, paper[1]) if isinstance(paper, tuple) else value  # a pair stays ordered
+    with pytest.raises(
+        ValueError, match="^" + re.escape(f"{name} must be at most {limit:g} in magnitude")
+    ):
+        dataclasses.replace(wb.paper_scenario(), **{name: change})
+
+
+@pytest.mark.parametrize(("name", "value"), [("kappa", 1e308), ("transfer_weight", 1e308)])
+def test_the_magnitudes_of_the_issue_are_refused(name, value):
+    with pytest.raises(ValueError, match=rf"^{name} must be at most"):
+        dataclasses.replace(wb.paper_scenario(), **{name: value})
+    with pytest.raises(ValueError, match="^u_bounds must be at most"):
+        dataclasses.replace(wb.paper_scenario(), u_bounds=(-1e308, 1e308))
+
+
+def test_an_infinite_slack_weight_and_du_max_keep_their_meaning():
+    sc = dataclasses.replace(wb.paper_scenario(), slack_weight=math.inf, du_max=math.inf)
+    assert sc.slack_weight == math.inf and sc.du_max == math.inf
+
+
+@pytest.mark.parametrize(("name", "value"), [("length", 9e-4), ("dt", 9e-7)])
+def test_lengths_and_sample_times_below_their_minimum_are_refused(name, value):
+    inside = {"positions": (1e-4,), "start_position": 1e-4, "constraint_point": 4e-4}
+    base = dataclasses.replace(wb.paper_scenario(), initial_center=4e-4, **inside)
+    with pytest.raises(ValueError, match=rf"^{name} must be at least"):
+        dataclasses.replace(base, **{name: value})
+
+
+def test_positions_and_sensors_are_capped():
+    n = scenario.MAX_POSITIONS
+    ok = tuple((i + 1) / (n + 1) for i in range(n))
+    assert len(Scenario(positions=ok, start_position=ok[0]).positions) == n
+    more = tuple((i + 1) / (n + 2) for i in range(n + 1))
+    with pytest.raises(ValueError, match=f"^positions must hold at most {n}"):
+        Scenario(positions=more, start_position=more[0])
+    m = scenario.MAX_SENSORS
+    with pytest.raises(ValueError, match=f"^sensors must hold at most {m}"):
+        Scenario(sensors=tuple((i + 1) / (m + 2) for i in range(m + 1)))
+    with pytest.raises(ValueError, match="^sensors must hold at most"):  # 10^5: no MemoryError
+        Scenario(sensors=tuple(np.linspace(0.0, 1.0, 100_000)))
+
+
+@pytest.mark.parametrize(
+    ("name", "value"), [("dmoc_steps", 5001), ("horizon", 1001), ("decision_interval", 10**6)]
+)
+def test_integer_fields_have_an_upper_bound_that_names_them(name, value):
+    with pytest.raises(ValueError, match=rf"^{name} must be an integer in \["):
+        dataclasses.replace(wb.paper_scenario(), **{name: value})
+
+
+def test_the_products_of_the_paper_scenario_by_hand():
+    products = {name: value for name, _, value in wb.paper_scenario().products()}
+    T = 25 * 0.016  # N_d h
+    F = 1000.0 * 1.0 / T**2 + 0.01 * 1.0 / T + 20.0 * 1.0  # M l/T^2 + C l/T + K l
+    assert products["arm_mass"] == pytest.approx(F, rel=1e-12)
+    assert products["transfer_weight"] == pytest.approx(1e-5 * F**2 * T, rel=1e-12)
+    assert products["Q"] == pytest.approx(100.0 * 2.0**2)  # S = max(|-1|, |2|, |1|)
+    assert products["R"] == pytest.approx(0.01 * 9.0**2)
+    assert products["eta"] == pytest.approx(math.exp(1.6631 * 0.016 * 50), rel=1e-12)
+    assert all(v <= scenario.MAX_PRODUCT for v in products.values())
+
+
+@pytest.mark.parametrize(
+    ("change", "name"),
+    [
+        ({"arm_mass": 1e6, "transfer_weight": 1e3}, "transfer_weight"),  # w F^2 T = 1.6e16
+        ({"arm_mass": 1e6, "dt": 1e-6, "transfer_weight": 0.0}, "arm_mass"),  # F = 1.6e15
+        ({"eta": 1e3}, "eta"),  # exp(1e3 * 0.016 * 50) overflows
+        ({"R": 1e6, "u_bounds": (-1e6, 1e6)}, "R"),  # R U^2 = 1e18
+        ({"Q": 1e6, "x_bounds": (-1e6, 1e6)}, "Q"),
+    ],
+)
+def test_a_product_that_feeds_a_solver_above_the_limit_is_refused_naming_a_field(change, name):
+    with pytest.raises(ValueError, match=rf"^{name}: .* above 1e\+15"):
+        dataclasses.replace(wb.paper_scenario(), **change)
+
+
+def test_a_giant_scenario_file_is_refused_unread(tmp_path):
+    path = tmp_path / "big.toml"
+    with open(path, "wb") as fh:
+        fh.truncate(scenario.MAX_SCENARIO_BYTES + 1)
+    with pytest.raises(ValueError, match="bytes, more than"):
+        wb.load_scenario(path)

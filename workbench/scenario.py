@@ -96,6 +96,8 @@ FIELD_MINIMA = {"length": 1e-3, "dt": 1e-6}
 #: Largest value of each product of fields that feeds a solver
 #: (:meth:`Scenario.products`): its data stay finite, and far from overflow.
 MAX_PRODUCT = 1e15
+#: Largest scenario file :func:`load_scenario` reads (one line per field is ~2 KiB).
+MAX_SCENARIO_BYTES = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -589,6 +591,11 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ValueError(f"scenario file {str(path)!r} does not exist")
     if not path.is_file():
         raise ValueError(f"scenario file {str(path)!r} is not a file (a directory?)")
+    if path.stat().st_size > MAX_SCENARIO_BYTES:
+        raise ValueError(
+            f"scenario file {str(path)!r} has {path.stat().st_size} bytes, more than the "
+            f"{MAX_SCENARIO_BYTES} a scenario may have"
+        )
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as err:

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .parallel import MAX_JOBS_PER_CORE, max_jobs
 from .scenario import Scenario, load_scenario, paper_scenario
 from .sweep import POLICIES, RowStore, check_grid, plan, sweep, write_atomic
 
@@ -60,7 +61,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--grid", action="append", metavar="FIELD=VALUES", required=True)
     p.add_argument("--steps", type=int, default=125, help="closed-loop samples (default 125)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--workers", type=int, help="local worker processes (default: cores)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        help=f"local worker processes, 1 to {MAX_JOBS_PER_CORE} x the cores (default: cores)",
+    )
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
@@ -113,8 +118,13 @@ def parse_grid_option(option: str) -> tuple[str, list]:
             elif not isinstance(default, float):
                 raise ValueError
         else:
-            values = [_parse_one(name, v.strip(), default) for v in spec.split(",") if v.strip()]
-    except ValueError:
+            items = [v.strip() for v in spec.split(",")]
+            if not all(items):
+                raise ValueError(f"--grid {option!r}: an item of {name} is empty")
+            values = [_parse_one(name, v, default) for v in items]
+    except ValueError as err:
+        if "is empty" in str(err):
+            raise
         kind = type(default).__name__
         raise ValueError(
             f"--grid {option!r}: cannot read the values of {name} ({kind}); use "
@@ -140,8 +150,11 @@ def _check(args):
     base = load_scenario(args.scenario) if args.scenario else paper_scenario()
     policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
     plan(base, grid, args.steps, policies)  # steps, policies, and every point's scenario
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None and not 1 <= args.workers <= max_jobs():
+        raise ValueError(
+            f"--workers must be from 1 to {max_jobs()} ({MAX_JOBS_PER_CORE} x the cores), "
+            f"got {args.workers}"
+        )
     if args.scheduler is not None and args.workers is not None:
         raise ValueError("--workers is for the local cluster; do not give it with --scheduler")
     s = args.scheduler
