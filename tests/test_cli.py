@@ -4,6 +4,7 @@ What a whole run of the main job writes is checked in ``test_report.py``, on the
 its summary tests share.
 """
 
+import json
 import os
 import signal
 import subprocess
@@ -181,7 +182,7 @@ def test_an_interrupted_run_leaves_the_folder_as_it_was(tmp_path, signum):
     assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode != 0 and b"Traceback" not in err
+    assert proc.returncode == 128 + signum and b"Traceback" not in err  # 130 or 143
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".workbench.lock"}
     assert after == before
 
@@ -214,6 +215,197 @@ def test_a_signal_lost_while_the_workers_fork_still_stops_the_run(tmp_path):
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300
     )
     assert "Exception ignored" in proc.stderr, proc.stderr  # where the signal was lost
-    assert proc.returncode == 130, proc.stderr
+    assert proc.returncode == 143, proc.stderr  # 128 + SIGTERM
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".workbench.lock"}
     assert after == before
+
+
+# -- budgets, paths, a full disk and signals (issue 21) ---------------------------------
+
+_MANY_SENSORS = ",".join(f"{(i + 1) / 100_001:.8f}" for i in range(100_000))
+_MANY_POSITIONS = ",".join(f"{(i + 1) / 2001:.6f}" for i in range(2000))
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--jobs", "100000"], "--jobs must be a whole number from 1 to"),
+        (["--positions", "0.1,,0.3", "--start-position", "0.1"], "item 2 is empty"),
+        (["--positions", "0.1,0.3,"], "item 3 is empty"),
+        (["--kappa", "1e308"], "--kappa must be at most 1e+06"),
+        (["--u-bounds=-1e308,1e308"], "--u-bounds must be at most 1e+06"),
+        (["--transfer-weight", "1e308"], "--transfer-weight must be at most 1e+06"),
+        (
+            ["--arm-mass", "1e6", "--transfer-weight", "1e3"],
+            "--transfer-weight: transfer_weight x",
+        ),
+        (["--dmoc-steps", "100000"], "--dmoc-steps must be an integer in [2, 5000]"),
+        (["--sensors", _MANY_SENSORS], "--sensors must hold at most 100"),
+        (["--positions", _MANY_POSITIONS, "--start-position", "0.0005"], "--positions must hold"),
+        (["--save-scenario", "/nonexistent/x.toml"], "--save-scenario '/nonexistent/x.toml'"),
+    ],
+)
+def test_every_budget_and_range_is_checked_first_naming_the_option(
+    tmp_path, capsys, argv, expected
+):
+    assert expected in _refused(capsys, "--out", str(tmp_path / "o"), *argv)
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_help_documents_the_ranges_and_the_jobs_cap():
+    from workbench.parallel import MAX_JOBS_PER_CORE
+
+    text = " ".join(_reproduce_help().split())
+    assert f"1 to {MAX_JOBS_PER_CORE} x the cores" in text
+    assert "|value| <= 1e+06 (default 0.15)" in text  # --kappa
+    assert "at most 20 entries" in text and "at most 1e+15" in text
+
+
+def _reproduce_help() -> str:
+    return build_parser()._subparsers._group_actions[0].choices["reproduce"].format_help()
+
+
+def _earlier_run(out: Path) -> dict:
+    out.mkdir()
+    (out / "fig3_profile.png").write_bytes(b"from an earlier run")
+    (out / "summary.json").write_text('{"earlier": true}')
+    return {p.name: p.read_bytes() for p in out.iterdir()}
+
+
+def _as_it_was(out: Path, before: dict) -> bool:
+    return {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".workbench.lock"} == before
+
+
+_SMALL = ["--steps", "2", "--no-progress", "--jobs", "1", "--positions", "0.1"]
+
+
+def test_a_full_disk_ends_with_one_line_naming_the_folder_and_the_cause(
+    tmp_path, capsys, monkeypatch
+):
+    """ENOSPC at the first write into the output folder: exit 1, no "internal error"."""
+    import errno
+
+    from workbench import outputs
+
+    out = tmp_path / "o"
+    before = _earlier_run(out)
+    real_fsync = os.fsync
+
+    def full(fd):  # the disk of --out is full: fsync is where a write reports it
+        if os.readlink(f"/proc/self/fd/{fd}").startswith(str(out)):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real_fsync(fd)
+
+    monkeypatch.setattr(outputs.os, "fsync", full)
+    assert main(["reproduce", "--out", str(out), *_SMALL]) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert f"cannot write into {str(out)!r}" in err and "(ENOSPC)" in err
+    assert "internal error" not in err and "Traceback" not in err
+    assert _as_it_was(out, before)
+
+
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGTERM, 143)])  # SIGINT: see above
+def test_a_signal_during_the_loops_exits_128_plus_the_signal(
+    tmp_path, capsys, monkeypatch, signum, code
+):
+    from workbench import report
+
+    real = report.study_run
+
+    def first_loop_signalled(run, steps):
+        signal.raise_signal(signum)  # the handler raises here, in the first closed loop
+        return real(run, steps)
+
+    monkeypatch.setattr(report, "study_run", first_loop_signalled)
+    saved = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal
+    try:
+        out = tmp_path / "o"
+        before = _earlier_run(out)
+        assert main(["reproduce", "--out", str(out), *_SMALL]) == code
+    finally:
+        signal.signal(signal.SIGINT, saved)
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err
+    assert _as_it_was(out, before)
+
+
+def test_a_sigterm_right_after_the_commit_still_exits_0(tmp_path, capsys, monkeypatch):
+    """The signal arrives while the commit still holds signals: it is delivered once the
+    new run is in place, and only remembered."""
+    import workbench.__main__ as cli
+
+    real = cli._committed
+
+    def committed_then_signalled():
+        real()
+        signal.raise_signal(signal.SIGTERM)  # pending: SIGTERM is blocked until the commit ends
+
+    monkeypatch.setattr(cli, "_committed", committed_then_signalled)
+    out = tmp_path / "o"
+    _earlier_run(out)
+    save = tmp_path / "o" / "scenario.toml"
+    assert main(["reproduce", "--out", str(out), *_SMALL, "--save-scenario", str(save)]) == 0
+    assert cli._SIGNALLED == [signal.SIGTERM]  # it did arrive
+    summary = json.loads((out / "summary.json").read_text())
+    assert "run" in summary and not (out / "fig3_profile.png").read_bytes().startswith(b"from")
+    assert wb.load_scenario(save).positions == (0.1,)
+    assert str(out / "summary.json") in capsys.readouterr().out
+
+
+def test_the_command_line_leaves_signals_ignored_once_its_status_is_decided(tmp_path):
+    saved = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    try:
+        with pytest.raises(SystemExit):
+            main(
+                ["reproduce", "--out", str(tmp_path / "o"), "--kappa", "x"], restore_signals=False
+            )
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGTERM, saved[0])
+        signal.signal(signal.SIGINT, saved[1])
+
+
+_AT_IMPORT = """
+import importlib.abc, signal, sys
+
+class Signal(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name == "cvxpy":  # the imports of the first second of a run
+            signal.raise_signal(signal.{signame})
+        return None
+
+sys.meta_path.insert(0, Signal())
+"""
+
+
+@pytest.mark.parametrize(("signame", "code"), [("SIGINT", 130), ("SIGTERM", 143)])
+def test_a_signal_during_the_imports_exits_128_plus_the_signal(tmp_path, signame, code):
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(_AT_IMPORT.format(signame=signame))
+    env = dict(os.environ, PYTHONPATH=f"{hook}{os.pathsep}{ROOT}")
+    out = tmp_path / "o"
+    proc = subprocess.run(
+        [sys.executable, "-m", "workbench", "reproduce", "--out", str(out), "--steps", "1"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as in a terminal
+    )
+    assert proc.returncode == code, proc.stderr
+    assert "Traceback" not in proc.stderr and "interrupted while starting" in proc.stderr
+    assert not out.exists()
+
+
+def test_the_sweep_refuses_empty_grid_items_and_too_many_workers(tmp_path, capsys):
+    out = tmp_path / "s"
+    for argv, expected in [
+        (["--grid", "arm_mass=10,,100"], "an item of arm_mass is empty"),
+        (["--grid", "arm_mass=10,100", "--workers", "100000"], "--workers must be from 1 to"),
+    ]:
+        assert main(["sweep", "--out", str(out), "--steps", "2", *argv]) == 2
+        assert expected in capsys.readouterr().err
+    assert not out.exists()

@@ -164,3 +164,55 @@ def test_a_second_run_into_the_same_folder_is_refused_while_the_first_holds_it(t
             RunFolder(out).open()
     with RunFolder(out):  # free again once the first is done
         pass
+
+
+# -- every path checked first; a full disk names the file (issue 21) ---------------------
+
+
+def test_a_file_to_write_is_checked_before_the_run(tmp_path):
+    from workbench.outputs import check_output_file
+
+    assert check_output_file(tmp_path / "s.toml", "--save-scenario") == tmp_path / "s.toml"
+    # inside the output folder that the run creates: that folder is what is checked
+    out = tmp_path / "new"
+    assert check_output_file(out / "s.toml", "--save-scenario", out=out) == out / "s.toml"
+    (tmp_path / "file").write_text("x")
+    for path, expected in [
+        ("/nonexistent/x.toml", "'/nonexistent' does not exist"),
+        (tmp_path, "is a folder"),
+        (tmp_path / "file" / "s.toml", "is a file, not a folder"),
+        ("", "must name a file"),
+    ]:
+        with pytest.raises(OutputError, match=expected):
+            check_output_file(path, "--save-scenario")
+
+
+def test_a_full_disk_during_a_write_names_the_file_and_leaves_no_temporary(tmp_path, monkeypatch):
+    import errno
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # write(2)/fsync(2): no name
+
+    monkeypatch.setattr(outputs.os, "fsync", full)
+    with pytest.raises(OSError) as info:
+        atomic_write_text(tmp_path / "a.txt", "x")
+    assert info.value.errno == errno.ENOSPC and info.value.filename == str(tmp_path / "a.txt")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_commit_calls_back_once_every_file_is_placed_with_signals_still_held(tmp_path):
+    import signal
+
+    seen = []
+
+    def on_commit():
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+        placed = sorted(n for n in os.listdir(out) if not n.startswith(".staging-"))
+        seen.append(({signal.SIGINT, signal.SIGTERM} <= held, placed))
+
+    out = tmp_path / "o"
+    with RunFolder(out) as run:
+        atomic_write_text(run.staged("a.txt"), "a")
+        atomic_write_text(run.staged("summary.json"), "{}")
+        run.commit(on_commit=on_commit)
+    assert seen == [(True, [".workbench.lock", "a.txt", "summary.json"])]

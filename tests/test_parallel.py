@@ -135,3 +135,12 @@ def test_the_study_on_two_workers_equals_the_study_here():
         np.testing.assert_array_equal(b.position, a.position)
         assert b.cost == pytest.approx(a.cost, rel=1e-9)
         assert b.status == a.status
+
+
+def test_a_pool_has_at_most_four_workers_per_core():
+    from workbench.parallel import MAX_JOBS_PER_CORE, max_jobs
+
+    assert MAX_JOBS_PER_CORE == 4 and max_jobs() == 4 * (os.cpu_count() or 1)
+    with pytest.raises(ValueError, match=rf"jobs must be an integer in \[1, {max_jobs()}\]"):
+        WorkerPool(max_jobs() + 1)
+    assert WorkerPool(max_jobs()).jobs == max_jobs()  # nothing is forked before `with`

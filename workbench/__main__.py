@@ -364,6 +364,7 @@ def reproduce(
                 pool.submit(report.render_dmoc_figure, name, run.staged(name), sc)
                 for name in report.DMOC_FIGURES
             ]
+        _raise_failed(figures)  # a figure that could not be written (a full disk): stop now
         loops = {r: pool.submit(report.study_run, r, steps) for r in report.study_runs(sc)}
         result = report.assemble(sc, steps, report.collect(loops, progress))
         _stop_if_signalled()
@@ -385,6 +386,13 @@ def reproduce(
         report.write_summary(summary, stage)
         _stop_if_signalled()
         return run.commit(on_commit=_committed)
+
+
+def _raise_failed(futures) -> None:
+    """Raise the error of the first of ``futures`` that has failed already; never wait."""
+    for future in futures:
+        if future.done() and future.exception() is not None:
+            raise future.exception()
 
 
 #: the signals received during this run (see :func:`_terminate`)
