@@ -1,12 +1,11 @@
 """Start-up of the command line's process: answer signals at once, leave out an import.
 
 :func:`exit_on_signals` makes SIGINT and SIGTERM end the process with status 130 or 143
-and one line, no traceback, from the first line of ``workbench/__main__.py`` until
+and one line, no traceback, from the top of ``workbench/__main__.py`` until
 :func:`workbench.__main__.main` installs the handlers of the run: the imports take a
 second or more, and nothing is written during them. (A signal in the few milliseconds
 before Python runs that line, while the interpreter itself starts, still gets the
 interpreter's default: killed by the signal.)
-
 
 ``import cvxpy`` (up to CVXPY 1.9.3; 1.9.4 no longer does) imports :mod:`scipy.stats`,
 only for ``scipy.stats.entropy`` in one atom (``quantum_rel_entr``) that the workbench
