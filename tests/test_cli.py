@@ -409,3 +409,19 @@ def test_the_sweep_refuses_empty_grid_items_and_too_many_workers(tmp_path, capsy
         assert main(["sweep", "--out", str(out), "--steps", "2", *argv]) == 2
         assert expected in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_full_disk_ends_the_sweep_with_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from workbench import sweep_cli
+
+    def full(path, text):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    monkeypatch.setattr(sweep_cli, "_write_text", full)
+    out = tmp_path / "s"
+    argv = ["sweep", "--grid", "arm_mass=10", "--steps", "2", "--scheduler", "synchronous"]
+    assert main([*argv, "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "(ENOSPC)" in err and str(out / "sweep.toml") in err

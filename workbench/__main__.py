@@ -41,6 +41,7 @@ defer_scipy_stats()  # before anything imports CVXPY: saves a second of every ru
 
 from ._threads import blas_threads  # noqa: E402
 from .errors import SolveError  # noqa: E402
+from .outputs import DISK_ERRORS  # noqa: E402
 from .parallel import MAX_JOBS_PER_CORE, WorkerPool, max_jobs  # noqa: E402
 from .scenario import (  # noqa: E402
     FIELD_HELP,
@@ -58,10 +59,6 @@ MAX_STEPS = 100_000
 _FLAGS = {"--no-progress", "--debug", "-h", "--help"}
 #: A value that starts with "-" but is a number or a list of numbers ("-9,9", "-inf,2").
 _NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
-#: Causes of a refused write that are the machine's, not the workbench's: one line, exit 1.
-DISK_ERRORS = frozenset(
-    {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG, errno.EIO, errno.EACCES, errno.EPERM}
-)
 
 
 class BadInput(ValueError):
@@ -472,7 +469,8 @@ def main(argv: list[str] | None = None, *, restore_signals: bool = True) -> int:
     _STATE.clear()
     previous = signal.signal(signal.SIGTERM, _terminate)
     previous_int = signal.getsignal(signal.SIGINT)
-    catch_int = previous_int is not signal.SIG_IGN  # a job started with & ignores Ctrl-C
+    # a job started with & ignores Ctrl-C; None: a handler not set from Python, left alone
+    catch_int = previous_int not in (signal.SIG_IGN, None)
     if catch_int:
         signal.signal(signal.SIGINT, _terminate)
     try:

@@ -45,6 +45,14 @@ INCOMPLETE_NAME = "INCOMPLETE"
 MANIFEST_NAME = "summary.json"
 
 
+#: Causes of a refused write that are the machine's, not the workbench's: a full disk, a
+#: quota, a read-only file system, a file too large, an I/O error, a permission. The
+#: command line reports them in one line naming the folder, with exit code 1.
+DISK_ERRORS = frozenset(
+    {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG, errno.EIO, errno.EACCES, errno.EPERM}
+)
+
+
 class OutputError(ValueError):
     """The output folder cannot be used: empty name, a file, not writable, or locked."""
 

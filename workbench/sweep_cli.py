@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import json
 import sys
 from pathlib import Path
@@ -32,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .outputs import DISK_ERRORS
 from .parallel import MAX_JOBS_PER_CORE, max_jobs
 from .scenario import Scenario, load_scenario, paper_scenario
 from .sweep import POLICIES, RowStore, check_grid, plan, sweep, write_atomic
@@ -199,7 +201,27 @@ def _metadata(base: Scenario, grid, policies, args, df=None) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run the ``sweep`` subcommand; return the exit status."""
+    """Run the ``sweep`` subcommand; return the exit status.
+
+    A write the machine refuses (:data:`~workbench.outputs.DISK_ERRORS`: a full disk, a
+    quota, a read-only file system) ends with exit status 1 and one line naming the file
+    and the cause; the rows finished so far stay in ``rows/``.
+    """
+    try:
+        return _run(args)
+    except OSError as err:
+        if err.errno not in DISK_ERRORS:
+            raise
+        name = errno.errorcode.get(err.errno, str(err.errno))
+        print(
+            f"python -m workbench sweep: error: cannot write {err.filename or str(args.out)!r}: "
+            f"{err.strerror} ({name}); run the same command again to finish",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         base, grid, policies = _check(args)
     except (ValueError, TypeError) as err:
