@@ -425,3 +425,18 @@ def test_a_full_disk_ends_the_sweep_with_one_line(tmp_path, capsys, monkeypatch)
     assert main([*argv, "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "(ENOSPC)" in err and str(out / "sweep.toml") in err
+
+
+def test_a_sigterm_stops_the_sweep_with_143_and_keeps_its_rows(tmp_path, capsys, monkeypatch):
+    from workbench import sweep_cli
+
+    def signalled(*args, **kwargs):
+        signal.raise_signal(signal.SIGTERM)  # while the rows are computed
+
+    monkeypatch.setattr(sweep_cli, "sweep", signalled)
+    out = tmp_path / "s"
+    argv = ["sweep", "--grid", "arm_mass=10", "--steps", "2", "--scheduler", "synchronous"]
+    assert main([*argv, "--out", str(out)]) == 143
+    err = capsys.readouterr().err
+    assert "finished rows are saved" in err and "Traceback" not in err
+    assert signal.getsignal(signal.SIGTERM) is not sweep_cli._stop  # restored

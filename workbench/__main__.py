@@ -458,11 +458,12 @@ def main(argv: list[str] | None = None, *, restore_signals: bool = True) -> int:
     if args.command == "sweep":
         from . import sweep_cli
 
-        if not restore_signals:  # the sweep handles Ctrl-C itself (it saves its rows)
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
-            if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-                signal.signal(signal.SIGINT, signal.default_int_handler)
-        return sweep_cli.main(args)
+        try:
+            return sweep_cli.main(args)  # it handles SIGINT and SIGTERM itself
+        finally:
+            if not restore_signals:
+                signal.signal(signal.SIGTERM, signal.SIG_IGN)
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     rep = _reproduce_parser(parser)
     _SIGNALLED.clear()

@@ -27,6 +27,7 @@ import argparse
 import dataclasses
 import errno
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -200,13 +201,42 @@ def _metadata(base: Scenario, grid, policies, args, df=None) -> str:
     return json.dumps(data, indent=2, default=str) + "\n"
 
 
+#: the signals received during this sweep (SIGTERM stops it as Ctrl-C does)
+_SIGNALLED: list[int] = []
+
+
+def _stop(signum, frame):
+    _SIGNALLED.append(signum)
+    if len(_SIGNALLED) == 1:  # once: the sweep is stopping already
+        raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(args: argparse.Namespace) -> int:
     """Run the ``sweep`` subcommand; return the exit status.
 
-    A write the machine refuses (:data:`~workbench.outputs.DISK_ERRORS`: a full disk, a
-    quota, a read-only file system) ends with exit status 1 and one line naming the file
-    and the cause; the rows finished so far stay in ``rows/``.
+    SIGINT and SIGTERM stop it with 130 or 143 and one line; the finished rows stay in
+    ``rows/``. A write the machine refuses (:data:`~workbench.outputs.DISK_ERRORS`: a
+    full disk, a quota, a read-only file system) ends with exit status 1 and one line
+    naming the file and the cause.
     """
+    _SIGNALLED.clear()
+    previous = signal.signal(signal.SIGTERM, _stop)
+    previous_int = signal.getsignal(signal.SIGINT)
+    catch_int = previous_int not in (signal.SIG_IGN, None)
+    if catch_int:
+        signal.signal(signal.SIGINT, _stop)
+    try:
+        return _checked(args)
+    except KeyboardInterrupt:  # outside the computation of the rows
+        print("python -m workbench sweep: interrupted", file=sys.stderr)
+        return 128 + (_SIGNALLED[0] if _SIGNALLED else signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if catch_int:
+            signal.signal(signal.SIGINT, previous_int)
+
+
+def _checked(args: argparse.Namespace) -> int:
     try:
         return _run(args)
     except OSError as err:
@@ -257,7 +287,7 @@ def _run(args: argparse.Namespace) -> int:
             "again to compute only the missing ones",
             file=sys.stderr,
         )
-        return 130
+        return 128 + (_SIGNALLED[0] if _SIGNALLED else signal.SIGINT)  # 130 or 143
     finally:
         if client is not None and not isinstance(client, str):
             client.close()
