@@ -108,6 +108,12 @@ class Scenario:
     PDE's time unit, the arm in consistent mechanical units (mass, force·time/length,
     force/length).
 
+    Every numeric field has a documented range, checked on construction with an error
+    that names the field: :data:`FIELD_LIMITS` and :data:`FIELD_MINIMA` for the real
+    fields, :data:`MAX_POSITIONS` and :data:`MAX_SENSORS` for the lists, an upper bound
+    for each integer; and each product of fields that feeds a solver
+    (:meth:`products`) is at most :data:`MAX_PRODUCT`.
+
     Attributes
     ----------
     kappa, eta, length, boundary
