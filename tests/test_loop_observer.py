@@ -1,4 +1,4 @@
-"""The modal Kalman filter against independent truths (workbench.observer)."""
+"""The modal Kalman filter against independent truths (workbench.loop.observer)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Output feedback in the closed loop (workbench.output_feedback) against independent truths."""
+"""Output feedback in the closed loop (workbench.loop.output_feedback) against independent
+truths."""
 
 from __future__ import annotations
 

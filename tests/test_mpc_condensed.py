@@ -2,7 +2,7 @@
 
 The fast path's KKT check multiplies only the columns of :math:`c` and takes the slack's
 columns from their known :math:`2\\sigma I` and :math:`\\mp I` blocks
-(:meth:`~workbench.mmpc_condensed.CondensedData.products`). Here those products are
+(:meth:`~workbench.mpc.condensed.CondensedData.products`). Here those products are
 compared with plain dense products of the same :math:`H`, :math:`A` and :math:`T`, for
 every shape of the constraint rows.
 """

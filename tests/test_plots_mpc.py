@@ -44,7 +44,7 @@ def test_plan_figure_refuses_an_infeasible_plan(plan):
 
 
 def test_history_figure():
-    class History:  # the fields of workbench.closed_loop.History that are drawn
+    class History:  # the fields of workbench.loop.run.History that are drawn
         t = np.linspace(0.0, 1.0, 11)
         u = np.linspace(-9.0, 0.0, 10)
         l2_norm = np.exp(-t)

@@ -1,4 +1,4 @@
-"""Parameter sweeps (workbench.sweep): rows equal direct runs, caching, resume, Dask.
+"""Parameter sweeps (workbench.sweeps): rows equal direct runs, caching, resume, Dask.
 
 The truth for every row is a direct :func:`workbench.simulate` of its scenario on a fresh
 Study (nothing cached). The Dask tests start a real ``dask scheduler`` and two ``dask

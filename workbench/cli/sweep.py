@@ -25,23 +25,20 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import json
+import signal
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from workbench import __version__
-from workbench.core.outputs import atomic_write
+from workbench.core.outputs import DISK_ERRORS, atomic_write
+from workbench.core.parallel import MAX_JOBS_PER_CORE, max_jobs
 from workbench.policy.switching import POLICIES
 from workbench.scenario.definition import Scenario, load_scenario, paper_scenario
-from workbench.sweeps.runner import (
-    RowStore,
-    check_grid,
-    plan,
-    require_sweep_stack,
-    sweep,
-)
+from workbench.sweeps.runner import RowStore, check_grid, plan, require_sweep_stack, sweep
 
 _PROTOCOLS = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
 
@@ -68,7 +65,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--grid", action="append", metavar="FIELD=VALUES", required=True)
     p.add_argument("--steps", type=int, default=125, help="closed-loop samples (default 125)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--workers", type=int, help="local worker processes (default: cores)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        help=f"local worker processes, 1 to {MAX_JOBS_PER_CORE} x the cores (default: cores)",
+    )
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
@@ -121,8 +122,13 @@ def parse_grid_option(option: str) -> tuple[str, list]:
             elif not isinstance(default, float):
                 raise ValueError
         else:
-            values = [_parse_one(name, v.strip(), default) for v in spec.split(",") if v.strip()]
-    except ValueError:
+            items = [v.strip() for v in spec.split(",")]
+            if not all(items):
+                raise ValueError(f"--grid {option!r}: an item of {name} is empty")
+            values = [_parse_one(name, v, default) for v in items]
+    except ValueError as err:
+        if "is empty" in str(err):
+            raise
         kind = type(default).__name__
         raise ValueError(
             f"--grid {option!r}: cannot read the values of {name} ({kind}); use "
@@ -148,8 +154,11 @@ def _check(args):
     base = load_scenario(args.scenario) if args.scenario else paper_scenario()
     policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
     plan(base, grid, args.steps, policies)  # steps, policies, and every point's scenario
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None and not 1 <= args.workers <= max_jobs():
+        raise ValueError(
+            f"--workers must be from 1 to {max_jobs()} ({MAX_JOBS_PER_CORE} x the cores), "
+            f"got {args.workers}"
+        )
     if args.scheduler is not None and args.workers is not None:
         raise ValueError("--workers is for the local cluster; do not give it with --scheduler")
     s = args.scheduler
@@ -193,8 +202,57 @@ def _metadata(base: Scenario, grid, policies, args, df=None) -> str:
     return json.dumps(data, indent=2, default=str) + "\n"
 
 
+#: the signals received during this sweep (SIGTERM stops it as Ctrl-C does)
+_SIGNALLED: list[int] = []
+
+
+def _stop(signum, frame):
+    _SIGNALLED.append(signum)
+    if len(_SIGNALLED) == 1:  # once: the sweep is stopping already
+        raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(args: argparse.Namespace) -> int:
-    """Run the ``sweep`` subcommand; return the exit status."""
+    """Run the ``sweep`` subcommand; return the exit status.
+
+    SIGINT and SIGTERM stop it with 130 or 143 and one line; the finished rows stay in
+    ``rows/``. A write the machine refuses (:data:`~workbench.core.outputs.DISK_ERRORS`: a
+    full disk, a quota, a read-only file system) ends with exit status 1 and one line
+    naming the file and the cause.
+    """
+    _SIGNALLED.clear()
+    previous = signal.signal(signal.SIGTERM, _stop)
+    previous_int = signal.getsignal(signal.SIGINT)
+    catch_int = previous_int not in (signal.SIG_IGN, None)
+    if catch_int:
+        signal.signal(signal.SIGINT, _stop)
+    try:
+        return _checked(args)
+    except KeyboardInterrupt:  # outside the computation of the rows
+        print("python -m workbench sweep: interrupted", file=sys.stderr)
+        return 128 + (_SIGNALLED[0] if _SIGNALLED else signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if catch_int:
+            signal.signal(signal.SIGINT, previous_int)
+
+
+def _checked(args: argparse.Namespace) -> int:
+    try:
+        return _run(args)
+    except OSError as err:
+        if err.errno not in DISK_ERRORS:
+            raise
+        name = errno.errorcode.get(err.errno, str(err.errno))
+        print(
+            f"python -m workbench sweep: error: cannot write {err.filename or str(args.out)!r}: "
+            f"{err.strerror} ({name}); run the same command again to finish",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         require_sweep_stack()
         base, grid, policies = _check(args)
@@ -231,7 +289,7 @@ def main(args: argparse.Namespace) -> int:
             "again to compute only the missing ones",
             file=sys.stderr,
         )
-        return 130
+        return 128 + (_SIGNALLED[0] if _SIGNALLED else signal.SIGINT)  # 130 or 143
     finally:
         if client is not None and not isinstance(client, str):
             client.close()

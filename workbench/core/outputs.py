@@ -45,6 +45,14 @@ INCOMPLETE_NAME = "INCOMPLETE"
 MANIFEST_NAME = "summary.json"
 
 
+#: Causes of a refused write that are the machine's, not the workbench's: a full disk, a
+#: quota, a read-only file system, a file too large, an I/O error, a permission. The
+#: command line reports them in one line naming the folder, with exit code 1.
+DISK_ERRORS = frozenset(
+    {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG, errno.EIO, errno.EACCES, errno.EPERM}
+)
+
+
 class OutputError(ValueError):
     """The output folder cannot be used: empty name, a file, not writable, or locked."""
 
@@ -54,7 +62,9 @@ def atomic_write(path: str | Path, write: Callable[[str], object]) -> Path:
 
     The temporary file (in the same folder, so that the rename is atomic) is synced to
     disk, given mode 0644 and renamed over ``path``; on any failure it is removed and
-    ``path`` is left as it was. The process's umask is never read or changed.
+    ``path`` is left as it was. An :class:`OSError` (a full disk, say) names ``path`` in
+    its ``filename`` when the system call did not. The process's umask is never read or
+    changed.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -65,9 +75,11 @@ def atomic_write(path: str | Path, write: Callable[[str], object]) -> Path:
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(err, OSError) and err.filename is None and err.errno is not None:
+            raise OSError(err.errno, err.strerror, str(path)) from err
         raise
     return path
 
@@ -133,6 +145,35 @@ def check_output_folder(out: str | Path, flag: str = "--out") -> Path:
     except OSError as err:
         raise OutputError(
             f"{flag} {str(path)!r}: cannot write into {str(probe_dir)!r} ({err.strerror or err})"
+        ) from None
+    return path
+
+
+def check_output_file(path: str | Path, flag: str, out: str | Path | None = None) -> Path:
+    """Return ``path`` if a run can write the file there, else raise :class:`OutputError`.
+
+    The name must not be empty or name a folder, and its folder must exist and accept a
+    new file (checked by creating and removing one). The file's folder may also be the
+    run's output folder ``out``, which the run creates: then ``out`` is checked.
+    """
+    if path is None or not str(path).strip():
+        raise OutputError(f"{flag} must name a file, got an empty name")
+    path = Path(path)
+    if path.is_dir() or str(path).endswith(os.sep):
+        raise OutputError(f"{flag} {str(path)!r} is a folder, not a file")
+    folder = path.parent
+    if out is not None and folder.resolve() == Path(out).resolve():
+        check_output_folder(out, flag)
+        return path
+    if not folder.exists():
+        raise OutputError(f"{flag} {str(path)!r}: the folder {str(folder)!r} does not exist")
+    if not folder.is_dir():
+        raise OutputError(f"{flag} {str(path)!r}: {str(folder)!r} is a file, not a folder")
+    try:
+        _probe(folder)
+    except OSError as err:
+        raise OutputError(
+            f"{flag} {str(path)!r}: cannot write into {str(folder)!r} ({err.strerror or err})"
         ) from None
     return path
 
@@ -223,12 +264,19 @@ class RunFolder:
         return sorted(p for p in self.staging.iterdir() if p.is_file())
 
     # -- commit ---------------------------------------------------------------------
-    def commit(self, last: tuple[str, ...] = ("summary.md", MANIFEST_NAME)) -> list[Path]:
+    def commit(
+        self,
+        last: tuple[str, ...] = ("summary.md", MANIFEST_NAME),
+        on_commit: Callable[[], None] | None = None,
+    ) -> list[Path]:
         """Move every staged file into the folder, the files ``last`` at the end.
 
         The files of the previous run that this run does not rewrite (read from the old
         ``summary.json``) are removed, so nothing of an older run looks current.
-        Returns the final paths in the order they were placed.
+        ``on_commit`` is called once every file is in place, while SIGINT and SIGTERM are
+        still blocked (the command line marks its run as done there, so that a signal
+        held until then no longer stops it). Returns the final paths in the order they
+        were placed.
         """
         names = [p.name for p in self.staged_files()]
         order = [n for n in names if n not in last] + [n for n in last if n in names]
@@ -250,7 +298,9 @@ class RunFolder:
             _fsync_dir(self.out)
             marker.unlink()
             _fsync_dir(self.out)
-        self.committed = placed
+            self.committed = placed
+            if on_commit is not None:
+                on_commit()
         return placed
 
 
