@@ -2,7 +2,7 @@
 
 Run: ``.venv/bin/python benchmarks/busy_machine.py``. BLAS is given 2 threads, as a
 user's shell would (no ``OPENBLAS_NUM_THREADS=1``); the library limits them itself around
-its small dense work (``workbench/_threads.py``). The 250-step switching study runs warm
+its small dense work (``workbench/core/threads.py``). The 250-step switching study runs warm
 on the quiet machine, then while a second process spins on the other core, and the
 slowdown is printed. Target (issue 10): at most 2×.
 

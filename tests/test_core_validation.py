@@ -3,7 +3,7 @@ refused with a TypeError/ValueError that names the argument. No numpy or cvxpy
 exception escapes.
 
 The MPC cases (``build_mmpc``, ``MMPCProblem.solve``) are written against the documented
-contract; their validation lives in ``workbench/mmpc.py``.
+contract; their validation lives in ``workbench/mpc/build.py``.
 """
 
 from __future__ import annotations
@@ -278,7 +278,7 @@ def test_the_issue_s_silent_acceptances_are_refused(field, value):
         dataclasses.replace(wb.paper_scenario(), **{field: value})
 
 
-# -- MPC (validation in workbench/mmpc_checks.py; against its documented contract) --
+# -- MPC (validation in workbench/mpc/checks.py; against its documented contract) --
 MPC_ARGS = ["horizon", "Q", "R", "u_bounds", "x_bounds", "constraint_point", "slack_weight"]
 
 #: ``junk`` for the horizon, with its integers above 1000 left out. ``build_mmpc`` accepts

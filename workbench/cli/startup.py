@@ -1,7 +1,7 @@
 """Start-up of the command line's process: answer signals at once, leave out an import.
 
 :func:`exit_on_signals` makes SIGINT and SIGTERM end the process with status 130 or 143
-and one line, no traceback, from the top of ``workbench/__main__.py`` until
+and one line, no traceback, from the top of ``workbench/cli/main.py`` until
 :func:`workbench.cli.main.main` installs the handlers of the run: the imports take a
 second or more, and nothing is written during them. (A signal in the few milliseconds
 before Python runs that line, while the interpreter itself starts, still gets the
