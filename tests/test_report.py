@@ -12,6 +12,7 @@ import workbench as wb
 from workbench import report
 from workbench.cli.main import main
 from workbench.core.outputs import INCOMPLETE_NAME, sha256
+from workbench.policy import Study
 
 
 def _summary(fair, runs, predictions=(), nodes=(), n_modes=15, start=0.1):
@@ -225,7 +226,7 @@ def test_the_pruned_policy_runs_exactly_the_full_policy():
     15 decisions at rest after it, where the bound lets the policy skip the moves.
     """
     sc = dataclasses.replace(wb.paper_scenario(), plant_resolution=101)
-    study = report.Study(sc)
+    study = Study(sc)
     plain = wb.simulate(sc, 40, "switching", study=study, prune=False)
     bounded = wb.simulate(sc, 40, "switching", study=study)
     np.testing.assert_allclose(bounded.u, plain.u, rtol=1e-9, atol=1e-12)

@@ -10,8 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import workbench as wb
+import workbench.scenario.definition as scenario
 from workbench.scenario.definition import Scenario, load_scenario, scenario_from_dict
-from workbench.scenario.definition import definition as scenario
 
 
 def test_paper_numbers():

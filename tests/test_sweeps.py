@@ -26,6 +26,7 @@ import pytest
 import workbench as wb
 from workbench.cli.main import main
 from workbench.policy.switching import Study
+from workbench.scenario import IGNORED_BY
 from workbench.sweeps import worker as sweep_worker
 
 # ``wb.sweep`` is the function; the module of the same name:
@@ -158,10 +159,10 @@ def test_workers_cache_what_the_swept_field_does_not_touch():
 
 def test_a_field_nobody_classified_is_part_of_every_key():
     every = {f.name for f in dataclasses.fields(wb.Scenario)}
-    for kind, ignored in sweep_worker.IGNORED_FIELDS.items():
+    for kind, ignored in IGNORED_BY.items():
         assert ignored <= every, kind
     sc = wb.paper_scenario()
-    keys = {k: sweep_worker.cache_key(sc, k) for k in sweep_worker.IGNORED_FIELDS}
+    keys = {k: sweep_worker.cache_key(sc, k) for k in IGNORED_BY}
     assert "kappa" in dict(keys["mpc"]) and "transfer_weight" not in dict(keys["mpc"])
 
 

@@ -33,10 +33,10 @@ import sys
 import traceback
 from pathlib import Path
 
-from workbench.cli.startup import defer_scipy_stats, exit_on_signals
+from workbench.cli.startup import defer_scipy_stats
 
-if __name__ == "__main__":  # python -m workbench: a signal during the imports ends it now
-    exit_on_signals()
+# python -m workbench calls exit_on_signals (workbench/__main__.py) before this import
+
 defer_scipy_stats()  # before anything imports CVXPY: saves a second of every run
 
 from workbench.core.errors import SolveError  # noqa: E402

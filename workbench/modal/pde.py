@@ -3,8 +3,8 @@ r"""The reaction-diffusion PDE of the paper (§II-B), its parameters and its eig
 :class:`ReactionDiffusion` holds :math:`\kappa`, :math:`\eta`, the length and the
 boundary conditions, and gives the eigenvalues :math:`\lambda_n` and the orthonormal
 eigenfunctions :math:`\phi_n` of :math:`\mathcal{A} = \kappa\,\partial_\zeta^2 + \eta`.
-The Galerkin modal model built on them is :mod:`workbench.modal.galerkin`, which also
-re-exports this class.
+The Galerkin modal model built on them is :mod:`workbench.modal.galerkin`; both are
+exported by :mod:`workbench.modal`.
 """
 
 from __future__ import annotations

@@ -42,9 +42,8 @@ from workbench.core.errors import InfeasibleError, SolveError
 from workbench.policy.switching import Study, simulate
 from workbench.scenario.definition import IGNORED_BY, Scenario
 
-#: For each cached object, the scenario fields it does not depend on (declared with
-#: the scenario: :data:`workbench.scenario.definition.IGNORED_BY`).
-IGNORED_FIELDS = IGNORED_BY
+# For each cached object, the scenario fields it does not depend on, are declared with
+# the scenario: :data:`workbench.scenario.definition.IGNORED_BY`.
 #: The objects a worker keeps (the observer is cheap to build again).
 CACHED_KINDS = ("model", "mpc", "plant", "table")
 
@@ -89,7 +88,7 @@ CACHES = {name: LRUCache() for name in CACHED_KINDS}
 
 def cache_key(scenario: Scenario, kind: str) -> tuple:
     """The fields of ``scenario`` that object ``kind`` may depend on, as a hashable key."""
-    ignored = IGNORED_FIELDS[kind]
+    ignored = IGNORED_BY[kind]
     return tuple(
         (f.name, getattr(scenario, f.name))
         for f in dataclasses.fields(scenario)
