@@ -1,8 +1,8 @@
 """Speed and accuracy of the modal MPC, every path, in one process.
 
-Run: ``.venv/bin/python benchmarks/mmpc_solve.py [--quick | --resolve]``. Every speed figure is
-printed with a ratio to a reference measured in the same process, so that machine load
-cancels out as far as possible.
+Run: ``.venv/bin/python benchmarks/mmpc_solve.py [--quick | --resolve | --sparse | --busy]``.
+Every speed figure is printed with a ratio to a reference measured in the same process,
+so that machine load cancels out as far as possible.
 
 1. Re-solve in the loop (the paper's problem: 15 modes, N = 50), from the 250 modal
    states of the paper's closed loop: ``mpc.solve(..., fast=True)`` against the bare
@@ -17,6 +17,15 @@ cancels out as far as possible.
 3. First compile of the CVXPY problems at N = 50, 100, 200.
 4. The condensed formulation per installed QP solver through CVXPY (skipped with
    ``--quick``).
+5. The readable problem's re-solve (issue 23), from every 5th closed-loop state and the
+   paper's start sin(πζ): the sparse default (Clarabel with
+   :data:`~workbench.mpc.problem.DEFAULT_SOLVER_OPTS`) and the same problem with
+   Clarabel's own defaults (``solver_opts={}``, the setting before), against the same QP
+   condensed and solved by DAQP from scratch (``solve(..., fast=True)`` with the cache of
+   condensed paths emptied first), timed alternately state by state; with where the
+   sparse time goes (Clarabel's solve, its iterations, CVXPY's parameter mapping, the
+   rest). Target: sparse default / condensed from scratch <= 5. ``--sparse``: this
+   section only; ``--busy``: this section, quiet and then with the other core loaded.
 
 BLAS is limited to one thread (small dense products; on a 2-core machine extra threads
 only contend).
@@ -33,6 +42,7 @@ import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -241,6 +251,79 @@ def section_condensed(model, states):
     print()
 
 
+def sparse_resolve_times(model, states, repeats: int = 2) -> dict:
+    """Section 5's samples: seconds per solve of each path, interleaved state by state."""
+    runs = {
+        "sparse default": build(model),
+        "sparse, Clarabel defaults": build(model, solver_opts={}),
+    }
+    scratch = build(model, formulation="condensed", solver="DAQP")
+    for mpc in runs.values():
+        mpc.solve(states[0], POSITION)  # compile
+    scratch.solve(states[0], POSITION, fast=True)
+    out = {name: [] for name in (*runs, "condensed DAQP from scratch")}
+    parts = {"clarabel": [], "iterations": [], "mapping": [], "cost_err": []}
+    for _ in range(repeats):
+        for x in states:
+            for name, mpc in runs.items():
+                sol = mpc.solve(x, POSITION)
+                out[name].append(sol.solve_time)
+                if name == "sparse default":
+                    parts["clarabel"].append(sol.solver_time)
+                    parts["iterations"].append(mpc.problem.solver_stats.num_iters)
+                    start = time.perf_counter()
+                    mpc.problem.get_problem_data("CLARABEL", canon_backend=CANON_BACKEND)
+                    parts["mapping"].append(time.perf_counter() - start)
+                    before = sol.cost
+                else:
+                    parts["cost_err"].append(abs(before - sol.cost) / abs(sol.cost))
+            scratch._paths.clear()  # condense the path again and set DAQP up afresh
+            sol = scratch.solve(x, POSITION, fast=True)
+            out["condensed DAQP from scratch"].append(sol.solve_time)
+    return {k: np.array(v) for k, v in {**out, **parts}.items()}
+
+
+def section_sparse(model, states, busy: bool = False):
+    print("5. The readable problem's re-solve (sparse, N = 50) against the same QP condensed")
+    print("   and solved by DAQP from scratch; every 5th closed-loop state and sin(πζ), 2 passes")
+    picked = np.vstack([model.project(lambda z: np.sin(np.pi * z)), states[::5]])
+    loads = [("no load added", None)]
+    if busy:
+        loads.append(("other core busy", "spin"))
+    for label, spin in loads:
+        proc = None
+        if spin is not None:
+            import multiprocessing as mp
+
+            sys.path.insert(0, str(Path(__file__).resolve().parent))
+            from busy_machine import spin as spin_fn
+
+            proc = mp.get_context("spawn").Process(target=spin_fn, args=(600.0,))
+            proc.start()
+            time.sleep(0.5)
+        try:
+            t = sparse_resolve_times(model, picked)
+        finally:
+            if proc is not None:
+                proc.terminate()  # the process this benchmark started
+                proc.join()
+        load = os.getloadavg()[0]
+        ref = float(np.median(t["condensed DAQP from scratch"]))
+        print(f"   {label} (load average {load:4.1f}, other jobs included), medians:")
+        for name in ("sparse default", "sparse, Clarabel defaults", "condensed DAQP from scratch"):
+            med = float(np.median(t[name]))
+            print(f"     {name:30s} {ms(med)}   ratio to from scratch {med / ref:6.2f}")
+        total = float(np.median(t["sparse default"]))
+        clar, mapping = float(np.median(t["clarabel"])), float(np.median(t["mapping"]))
+        print(f"     sparse default: Clarabel's solve {ms(clar)} in"
+              f" {np.median(t['iterations']):.0f} iterations; CVXPY's parameter mapping"
+              f" {ms(mapping)}; the rest {ms(total - clar - mapping)}")  # fmt: skip
+        print(f"     largest relative cost difference, default against Clarabel's defaults:"
+              f" {np.max(t['cost_err']):.1e}")  # fmt: skip
+        print(f"     target sparse default <= 5x from scratch: {_ok(total <= 5 * ref)}")
+    print()
+
+
 def _ok(flag: bool) -> str:
     return "met" if flag else "NOT met"
 
@@ -248,9 +331,14 @@ def _ok(flag: bool) -> str:
 def main() -> None:
     quick = "--quick" in sys.argv[1:]
     only_resolve = "--resolve" in sys.argv[1:]
+    busy = "--busy" in sys.argv[1:]
+    only_sparse = "--sparse" in sys.argv[1:] or busy
     model = modal_model(ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=15, dt=0.016)
     print("MMPC benchmark: h = 0.016, actuator at 0.1, the paper's weights (§III)\n")
     states = closed_loop_states(model)
+    if only_sparse:
+        section_sparse(model, states, busy)
+        return
     section_resolve(model, states)
     if only_resolve:
         return
@@ -258,6 +346,7 @@ def main() -> None:
     section_compile(model)
     if not quick:
         section_condensed(model, states)
+    section_sparse(model, states)
 
 
 if __name__ == "__main__":

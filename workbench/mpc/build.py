@@ -181,7 +181,9 @@ def build_mmpc(
     solver : str
         An installed CVXPY QP solver (:data:`QP_SOLVERS`). Default ``"CLARABEL"``.
     solver_opts : dict, optional
-        Keyword options passed to the solver on every solve, e.g. tolerances.
+        Keyword options passed to the solver on every solve, e.g. tolerances. None (the
+        default) uses :data:`~workbench.mpc.problem.DEFAULT_SOLVER_OPTS` (Clarabel without
+        iterative refinement); a dict, even an empty one, replaces them.
 
     Returns
     -------

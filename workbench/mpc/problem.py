@@ -45,6 +45,12 @@ CANON_BACKEND = getattr(cp.settings, "COO_CANON_BACKEND", None)
 #: Extra arguments of ``Problem.solve`` per solver. PROXQP: CVXPY 1.9's warm re-solve
 #: calls proxsuite's ``update()`` with arguments proxsuite 0.8 rejects, so start cold.
 _SOLVE_KW = {"PROXQP": {"warm_start": False}}
+#: Options used when ``build_mmpc`` is given no ``solver_opts`` (given ones replace them).
+#: Clarabel: no iterative refinement of its KKT solves, which took a third of its time
+#: on the sparse problem at N = 50 and changed the optimal cost by at most 1e-8 relative
+#: there (``benchmarks/mmpc_solve.py --sparse``); its stopping tests are unchanged, so a
+#: plan is still "optimal" only to Clarabel's default tolerances (1e-8).
+DEFAULT_SOLVER_OPTS = {"CLARABEL": {"iterative_refinement_enable": False}}
 #: Clarabel's tolerances in the certified solve.
 CERTIFIER_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 #: Memory the condensed data of recent actuator paths may take (see ``_path``).
@@ -132,7 +138,9 @@ class MMPCProblem:
     ) -> None:
         self.model, self.horizon = model, horizon
         self.formulation, self.solver = formulation, solver
-        self.solver_opts = dict(solver_opts or {})
+        if solver_opts is None:
+            solver_opts = DEFAULT_SOLVER_OPTS.get(solver, {})
+        self.solver_opts = dict(solver_opts)
         self.settings = settings
         self.cost_modes = settings.cost_modes
         self.constraint_point = settings.constraint_point
