@@ -1,6 +1,6 @@
 """Slider response of the MMPC panel: one re-solve plus redraw (target < 150 ms).
 
-    .venv/bin/python benchmarks/panels.py [--repeats 30]
+    .venv/bin/python benchmarks/panels.py [--repeats 30] [--busy]
 
 Prints median wall times, all measured in this process:
 
@@ -15,12 +15,16 @@ Prints median wall times, all measured in this process:
   a measure of this machine's rendering speed;
 
 and the ratios panel / solve and panel / reference, which move less with the machine's
-load than the times themselves. Nothing here is asserted.
+load than the times themselves. With ``--busy`` everything is measured again while a
+second process spins on the other core (``busy_machine.spin``), as on a shared machine.
+Nothing here is asserted.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
+import os
 import statistics
 import sys
 import time
@@ -55,9 +59,26 @@ def time_updates(panel, name: str, values: list) -> list[float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument("--busy", action="store_true", help="again with the other core busy")
     args = parser.parse_args(argv)
-    n = args.repeats
+    measure(args.repeats, "no load added")
+    if args.busy:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from busy_machine import spin
 
+        busy = mp.get_context("spawn").Process(target=spin, args=(600.0,))
+        busy.start()
+        try:
+            time.sleep(0.5)
+            measure(args.repeats, "the other core busy")
+        finally:
+            busy.terminate()  # the process this benchmark started
+            busy.join()
+    return 0
+
+
+def measure(n: int, label: str) -> None:
+    """Time the panel's updates and their parts ``n`` times; print medians and ratios."""
     panel = panels.mpc_panel()
     R = [0.01 * (1.05 if k % 2 else 1.0) for k in range(n + 2)]
     time_updates(panel, "R", R[:2])  # warm-up
@@ -99,16 +120,17 @@ def main(argv: list[str] | None = None) -> int:
         ("redraw + PNG", redraw),
         ("reference: bare figure PNG", reference),
     ]
-    print(f"MMPC panel, paper problem (15 modes, N = 50), {n} repeats, median wall times")
+    load = os.getloadavg()[0]
+    print(f"MMPC panel, paper problem (15 modes, N = 50), {n} repeats, median wall times;")
+    print(f"{label}, load average {load:.1f} (other jobs included)")
     for name, samples in rows:
         print(f"  {name:<28} {median_ms(samples):8.1f} ms")
     print(f"  builds during the DPP updates: {builds} (the default one only)")
     p, s, r = median_ms(dpp), median_ms(solve), median_ms(reference)
     print(f"  ratio panel update / solve      {p / s:6.2f}")
     print(f"  ratio panel update / reference  {p / r:6.2f}")
-    verdict = "meets" if p < TARGET_MS else "misses"
-    print(f"  target < {TARGET_MS:g} ms for one re-solve + redraw: {verdict} ({p:.0f} ms)")
-    return 0
+    verdict = "meets" if p <= TARGET_MS else "misses"
+    print(f"  target <= {TARGET_MS:g} ms for one re-solve + redraw: {verdict} ({p:.0f} ms)")
 
 
 if __name__ == "__main__":

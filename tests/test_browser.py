@@ -7,16 +7,22 @@ the executed notebook holds must load, the Explore panel's among them, every equ
 its markdown must be typeset by the bundled MathJax, no output may be blank, and no
 request may try to leave the machine.
 
-**The slider.**
+**Voilà.** One Voilà server, started from a folder that holds the repository's
+``voila.json`` (progressive rendering: each cell's output is sent as it runs), serves a
+one-cell app notebook (the MMPC panel of notebook 03) and a copy of notebook 03, on a
+free port of 127.0.0.1. Headless Chromium (Debian's ``/usr/bin/chromium``), driven by
+Playwright:
 
-Voilà serves a one-cell app notebook (the MMPC panel of notebook 03) on a free port of
-127.0.0.1; headless Chromium (Debian's ``/usr/bin/chromium``), driven by Playwright,
-clicks the η slider's track at three quarters of its range (η ≈ 3), and the test checks
-that
+* clicks the η slider's track of the app at three quarters of its range (η ≈ 3), and the
+  test checks that the cost shown in the readout changes, and rises (faster unstable
+  modes cost more, see ``tests/test_panels.py``), and that the figure changes: a new
+  image ``src`` and different screenshot pixels;
+* opens notebook 03 and checks that Voilà renders progressively (its log says so) and
+  that the first output is the notebook's first printed line.
 
-* the cost shown in the readout changes, and rises (faster unstable modes cost more, see
-  ``tests/test_panels.py``);
-* the figure changes: a new image ``src`` and different screenshot pixels.
+Both print how long they took (click to new figure; request to first output), as
+measurements, never asserted: ``benchmarks/voila_start.py`` measures every notebook's
+first output, ``benchmarks/panels.py`` the slider's re-solve and redraw.
 
 Skipped, with the reason, when Chromium, Voilà or Playwright is missing; ``.ci/run``
 installs them and sets ``WORKBENCH_REQUIRE_BROWSER=1``, which turns the skip into an
@@ -49,6 +55,8 @@ SERVER_TIMEOUT = 60  # s, for Voilà to answer
 PAGE_TIMEOUT = 60_000  # ms, for the page to render the executed panel
 UPDATE_TIMEOUT = 30_000  # ms, for a re-solve and redraw to reach the page
 
+NOTEBOOK_03 = "03_mmpc.ipynb"
+N_MODES = 15  # the paper's, which notebook 03 prints first
 APP = """%matplotlib inline
 from workbench import panels
 
@@ -105,9 +113,11 @@ def _stop(proc: subprocess.Popen) -> None:
         proc.wait(timeout=10)
 
 
-@pytest.fixture
-def voila_app(tmp_path):
-    """Serve the app notebook with Voilà; yield its URL; stop the server afterwards."""
+@pytest.fixture(scope="module")
+def voila_server(tmp_path_factory):
+    """Serve a folder with the app notebook and notebook 03 with Voilà, configured by the
+    repository's ``voila.json``; yield the base URL and the log; stop it afterwards."""
+    tmp_path = tmp_path_factory.mktemp("voila")
     # A kernelspec of this very interpreter, found first through JUPYTER_PATH, so that the
     # served kernel imports the same workbench as the test whatever else is installed.
     spec_dir = tmp_path / "jupyter" / "kernels" / KERNEL
@@ -118,10 +128,17 @@ def voila_app(tmp_path):
         "language": "python",
     }
     (spec_dir / "kernel.json").write_text(json.dumps(spec))
-    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(APP)])
-    nb.metadata["kernelspec"] = {"name": KERNEL, "display_name": "workbench", "language": "python"}
-    app = tmp_path / "app.ipynb"
-    nbformat.write(nb, app)
+    served = tmp_path / "served"
+    served.mkdir()
+    kernelspec = {"name": KERNEL, "display_name": "workbench", "language": "python"}
+    app = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(APP)])
+    app.metadata["kernelspec"] = kernelspec
+    nbformat.write(app, served / "app.ipynb")
+    nb03 = nbformat.read(ROOT / "notebooks" / NOTEBOOK_03, as_version=4)
+    nb03.metadata["kernelspec"] = kernelspec
+    nbformat.write(nb03, served / NOTEBOOK_03)
+    # Voilà reads voila.json from its working folder: the repository's, as a user has it
+    shutil.copy(ROOT / "voila.json", served / "voila.json")
 
     port = _free_port()
     log = tmp_path / "voila.log"
@@ -132,35 +149,40 @@ def voila_app(tmp_path):
                 sys.executable,
                 "-m",
                 "voila",
-                str(app),
+                str(served),
                 "--no-browser",
                 f"--port={port}",
                 "--Voila.ip=127.0.0.1",
                 "--ServerApp.port_retries=0",
             ],
-            cwd=tmp_path,
+            cwd=served,
             env=env,
             stdout=out,
             stderr=subprocess.STDOUT,
         )
     try:
         _wait_for_server(port, proc, log)
-        yield f"http://127.0.0.1:{port}/"
+        yield f"http://127.0.0.1:{port}/voila/render/", log
     finally:
         _stop(proc)
 
 
-def test_moving_a_slider_changes_the_number_and_the_figure(voila_app):
+def _browser(pw):
+    return pw.chromium.launch(
+        executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True, timeout=PAGE_TIMEOUT
+    )
+
+
+def test_moving_a_slider_changes_the_number_and_the_figure(voila_server):
     from playwright.sync_api import sync_playwright
 
+    base, _ = voila_server
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(
-            executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True, timeout=PAGE_TIMEOUT
-        )
+        browser = _browser(pw)
         try:
             page = browser.new_page(viewport={"width": 1200, "height": 1400})
             page.set_default_timeout(UPDATE_TIMEOUT)
-            page.goto(voila_app, timeout=PAGE_TIMEOUT)
+            page.goto(base + "app.ipynb", timeout=PAGE_TIMEOUT)
             page.wait_for_selector(".workbench-panel td.wb-cost", timeout=PAGE_TIMEOUT)
             cost_before = page.inner_text("td.wb-cost")
             image = page.locator(".workbench-panel img").first
@@ -171,6 +193,7 @@ def test_moving_a_slider_changes_the_number_and_the_figure(voila_app):
             assert eta.count() == 1
             eta_before = eta.locator(".widget-readout").inner_text()
             box = eta.locator(".noUi-target").bounding_box()
+            clicked = time.monotonic()
             page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + box["height"] / 2)
 
             page.wait_for_function(
@@ -183,6 +206,8 @@ def test_moving_a_slider_changes_the_number_and_the_figure(voila_app):
                 arg=src_before,
                 timeout=UPDATE_TIMEOUT,
             )
+            # a rebuild (η changes the model): a new CVXPY problem, its first solve, redraw
+            print(f"\nVoilà: η slider click to new figure {time.monotonic() - clicked:.2f} s")
             cost_after = page.inner_text("td.wb-cost")
             eta_after = float(eta.locator(".widget-readout").inner_text())
             pixels_after = image.screenshot()
@@ -192,6 +217,27 @@ def test_moving_a_slider_changes_the_number_and_the_figure(voila_app):
     assert eta_after > float(eta_before) + 0.5  # the click moved η up (to about 3)
     assert float(cost_after) > float(cost_before)  # faster unstable modes cost more
     assert pixels_after != pixels_before
+
+
+def test_voila_renders_notebook_03_progressively(voila_server):
+    from playwright.sync_api import sync_playwright
+
+    base, log = voila_server
+    with sync_playwright() as pw:
+        browser = _browser(pw)
+        try:
+            page = browser.new_page()
+            start = time.monotonic()
+            page.goto(base + NOTEBOOK_03, timeout=PAGE_TIMEOUT, wait_until="commit")
+            first = page.wait_for_selector(".jp-OutputArea-output", timeout=PAGE_TIMEOUT)
+            elapsed = time.monotonic() - start
+            text = first.inner_text()
+        finally:
+            browser.close()  # the server's shutdown (the fixture) stops the kernel
+    print(f"\nVoilà: notebook 03's first output after {elapsed:.1f} s")
+    assert "Progressive rendering is activated" in log.read_text()
+    # the first output is the first code cell's first printed line, not a later one
+    assert text.startswith(f"{N_MODES} modes"), text
 
 
 def test_readme_html_export_works_offline_in_chromium(tmp_path_factory):
