@@ -41,7 +41,7 @@ import numpy as np
 
 from . import _validate as check
 from ._threads import blas_threads
-from .closed_loop import History, closed_loop, simulate_fixed
+from .closed_loop import History, Schedule, closed_loop, simulate_fixed
 from .dmoc import Arm, build_dmoc
 from .galerkin import ModalModel, modal_model
 from .mmpc import MMPCProblem, build_mmpc
@@ -338,7 +338,7 @@ class Study:
 def simulate(
     scenario: Scenario,
     steps: int,
-    policy: str = "switching",
+    policy: str | Schedule = "switching",
     plant=None,
     position: float | None = None,
     progress: bool = False,
@@ -353,8 +353,12 @@ def simulate(
         The study; see :func:`~workbench.scenario.paper_scenario`.
     steps : int
         Number of samples (250 samples of h = 0.016 make the paper's 4 time units).
-    policy : {"switching", "fixed"}
-        The activation policy (30), or the actuator held at ``position``.
+    policy : {"switching", "fixed"} or callable
+        The activation policy (30), the actuator held at ``position``, or a policy of
+        your own: a :data:`~workbench.closed_loop.Schedule`, called as
+        ``policy(step, x, u_prev)`` at every sample, that returns the actuator positions
+        over the MPC horizon, shape ``(scenario.horizon,)``. Its attribute
+        ``decisions``, if it has one, is recorded in the History at the end.
     plant : optional
         The high-fidelity plant; by default the scenario's.
     position : float, optional
@@ -377,8 +381,10 @@ def simulate(
             f"scenario must be a Scenario (e.g. workbench.paper_scenario()), got {scenario!r}"
         )
     steps = check.integer_at_least("steps", steps, 1)
-    if policy not in POLICIES:
-        raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
+    if not callable(policy) and policy not in POLICIES:
+        raise ValueError(f"policy must be one of {POLICIES} or a callable, got {policy!r}")
+    if position is not None and policy != "fixed":
+        raise ValueError("position is only used with policy='fixed'")
     study = study if study is not None else Study(scenario)
     if study.scenario != scenario:
         raise ValueError("study was built for a different scenario")
@@ -398,9 +404,10 @@ def simulate(
             fast=study.fast,
             feedback=study.feedback(),
         )
-    if position is not None:
-        raise ValueError("position is only used with policy='fixed'")
-    schedule = SwitchingPolicy(scenario, study.mpc, table, fast=study.fast, prune=prune)
+    if callable(policy):  # the user's policy
+        schedule = policy
+    else:
+        schedule = SwitchingPolicy(scenario, study.mpc, table, fast=study.fast, prune=prune)
     return closed_loop(
         study.mpc,
         plant,
@@ -408,7 +415,7 @@ def simulate(
         steps,
         schedule,
         progress=progress,
-        decisions=lambda: tuple(schedule.decisions),
+        decisions=lambda: tuple(getattr(schedule, "decisions", ())),
         fast=study.fast,
         feedback=study.feedback(),
     )
