@@ -2,12 +2,13 @@
 
     python3 tasks.py reproduce [--out DIR]   # the main job: reproduce the paper's figures
     python3 tasks.py notebooks               # install Jupyter to open the notebooks
-    python3 tasks.py site [--out DIR]        # the course site: every notebook as a page
+    python3 tasks.py site [--out DIR]        # the course site: every notebook as a page,
+                                             # and the API reference (docs/api/) in api/
     python3 tasks.py test [pytest args]      # lint, format check and the whole test suite
 
 On first use it creates the project's own virtual environment in ``.venv`` and installs
 what the task needs, no more: ``reproduce`` the runtime dependencies, ``notebooks`` and
-``site`` the ``notebooks`` extra as well (Jupyter, ipywidgets, Voilà, MathJax), ``test``
+``site`` the ``notebooks`` extra as well (Jupyter, ipywidgets, Voilà, MathJax, Sphinx), ``test``
 the ``test`` extra (the notebooks extra plus pytest, ruff, Playwright, otter-grader). Each
 level is remembered by its own stamp, so a task never re-installs what a larger one
 already did; all are refreshed when ``pyproject.toml`` changes. Only Python >= 3.11 and

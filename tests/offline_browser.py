@@ -9,6 +9,8 @@ request other than ``file:`` and ``data:`` is aborted and recorded. For each pag
 * ``images`` / ``loaded``: images in output areas, and how many of them decoded;
 * ``math``: typeset equations (``mjx-container``), ``math_errors``: TeX errors;
 * ``raw_tex``: markdown text still holding TeX delimiters after typesetting;
+* ``sphinx_math`` / ``sphinx_typeset``: the equations of a Sphinx page (the API
+  reference), and how many of them MathJax typeset;
 * ``blank``: output areas that show nothing (no text, no loaded image);
 * ``requests``: every request that tried to leave the machine.
 
@@ -79,6 +81,9 @@ _INSPECT = r"""() => {
     loaded: imgs.filter(i => i.complete && i.naturalWidth > 0 && shows(i)).length,
     math: document.querySelectorAll('mjx-container').length,
     math_errors: document.querySelectorAll('mjx-merror, [data-mjx-error]').length,
+    sphinx_math: document.querySelectorAll('span.math, div.math').length,
+    sphinx_typeset: [...document.querySelectorAll('span.math, div.math')]
+      .filter(e => e.querySelector('mjx-container') !== null).length,
     raw_tex: rawTex,
     title: document.title,
     links: [...document.querySelectorAll('a[href]')].map(a => a.getAttribute('href')),
@@ -128,7 +133,9 @@ def inspect_pages(paths: list[Path], *, screenshot_dir: Path | None = None) -> l
                 page = context.new_page()
                 page.goto(Path(path).resolve().as_uri(), timeout=PAGE_TIMEOUT)
                 page.wait_for_load_state("load", timeout=PAGE_TIMEOUT)
-                if page.evaluate("() => document.querySelector('.jp-Notebook') !== null"):
+                # A notebook page always loads MathJax; a Sphinx page where it has math.
+                has_math = "() => document.querySelector('.jp-Notebook, .math') !== null"
+                if page.evaluate(has_math):
                     page.wait_for_function(
                         "() => window.MathJax && MathJax.startup && MathJax.startup.promise",
                         timeout=PAGE_TIMEOUT,

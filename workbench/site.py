@@ -7,6 +7,7 @@ builds, with :func:`build_site`::
     out/site/index.html                     the notebooks, their titles and thumbnails
     out/site/01_dmoc.html, ...              one executed notebook a page
     out/site/readings.html                  docs/readings.md, which the notebooks link to
+    out/site/api/index.html, ...            the API reference (docs/api/build.py, Sphinx)
     out/site/_static/mathjax/tex-svg-full.js  MathJax 3, shared by the pages
     out/site/_static/thumbnails/*.png       the README thumbnails, where there are some
 
@@ -14,8 +15,10 @@ The pages are the offline pages of :mod:`workbench._html` (figures as images, sl
 panels as the image of their default result, equations typeset by the bundled MathJax),
 so the site works from ``file://`` with no network: open ``index.html`` in a browser, or
 copy the folder to any web server. The notebooks' relative links to each other and to
-``docs/readings.md`` are pointed at their pages. It is written whole or not at all: built in a
-temporary folder beside ``out`` and renamed into place.
+``docs/readings.md`` are pointed at their pages, and their links to a name's entry,
+``../docs/api/README.md#workbench.build_dmoc``, at that entry in the reference. It is
+written whole or not at all: built in a temporary folder beside ``out`` and renamed
+into place.
 
 The notebooks run in kernels of this very interpreter (whatever kernelspecs the machine
 has), one after the other, in the notebooks' folder.
@@ -147,16 +150,35 @@ def _add_github_anchors(body: str) -> str:
     return re.sub(r'<h([1-6]) id="([^"]*)">(.*?)</h\1>', anchor, body, flags=re.S)
 
 
-def _relink(body: str, base: Path, pages: Mapping[Path, str]) -> str:
+def _relink(
+    body: str,
+    base: Path,
+    pages: Mapping[Path, str],
+    entries: Mapping[str, str] | None = None,
+    names: Path | None = None,
+) -> str:
     """Point relative links to a notebook or document of the site at its page.
 
     ``base`` is the folder of the page's source; ``pages`` maps each source (resolved)
-    to its page's file name. Other links are left as they are.
+    to its page's file name. A link to the file ``names`` (resolved) with a fragment
+    ``#workbench.X`` goes to the address ``entries["workbench.X"]`` instead. Other
+    links are left as they are.
+
+    Raises
+    ------
+    ValueError
+        If a link names an entry that ``entries`` does not hold.
     """
 
     def repl(m: re.Match) -> str:
         target, fragment = m.group(1), m.group(2) or ""
-        page = pages.get((base / unquote(target)).resolve())
+        source = (base / unquote(target)).resolve()
+        if names is not None and source == names and fragment:
+            name = unquote(fragment[1:])
+            if name not in (entries or {}):
+                raise ValueError(f"a link to {name!r} from {base}: no such entry in the reference")
+            return f'href="{entries[name]}"'
+        page = pages.get(source)
         return f'href="{page}{fragment}"' if page else m.group(0)
 
     return re.sub(r'href="([^"#:?]+)(#[^"]*)?"', repl, body)
@@ -169,6 +191,8 @@ def build_site(
     documents: Sequence[Path] = (),
     executed: Mapping[Path, object] | None = None,
     thumbnails: Path | None = None,
+    reference: Callable[[Path, str], Mapping[str, str]] | None = None,
+    reference_names: Path | None = None,
     timeout: int = CELL_TIMEOUT,
     log: Callable[[str], None] = print,
 ) -> Path:
@@ -187,6 +211,14 @@ def build_site(
         Notebooks already executed (by path); these are not run again.
     thumbnails : Path, optional
         A folder of ``<notebook stem>.png`` images shown in the index, where present.
+    reference : callable, optional
+        Builds the API reference into the site's ``api/`` folder: called as
+        ``reference(folder, mathjax_src)``, with MathJax's address relative to that
+        folder, it returns the address of each documented name's entry, relative to the
+        folder. ``docs/api/build.py`` has one. The index links to ``api/index.html``.
+    reference_names : Path, optional
+        The file that the notebooks link to, with a name as the fragment, for that
+        name's entry in the reference (``docs/api/README.md``).
     timeout : int
         Seconds a cell may take.
     log : callable
@@ -200,8 +232,8 @@ def build_site(
     Raises
     ------
     ValueError
-        If ``notebooks`` is empty, names a file that is not there, or two sources
-        would make pages of the same name.
+        If ``notebooks`` is empty, names a file that is not there, two sources
+        would make pages of the same name, or a link names no entry of the reference.
     RuntimeError
         If MathJax is not installed.
 
@@ -229,6 +261,8 @@ def build_site(
     out.parent.mkdir(parents=True, exist_ok=True)
     exporter = html_exporter(mathjax_src=f"_static/mathjax/{MATHJAX_COMPONENT}")
     order = [*notebooks, *documents]
+    entries: dict[str, str] = {}
+    names = Path(reference_names).resolve() if reference_names is not None else None
 
     def export(nb, path: Path, k: int) -> str:
         nav = {"index": "index.html"}
@@ -243,12 +277,17 @@ def build_site(
                 "workbench_nav": nav,
             },
         )
-        return _relink(body, path.parent, pages)
+        return _relink(body, path.parent, pages, entries, names)
 
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}-") as tmp:
         site = Path(tmp) / "site"
         (site / "_static" / "mathjax").mkdir(parents=True)
         shutil.copy2(mathjax, site / "_static" / "mathjax" / MATHJAX_COMPONENT)
+        if reference is not None:
+            t0 = time.perf_counter()
+            built = reference(site / "api", f"../_static/mathjax/{MATHJAX_COMPONENT}")
+            entries.update((name, f"api/{href}") for name, href in built.items())
+            log(f"  API reference: {time.perf_counter() - t0:.0f} s")
         items = []
         for k, path in enumerate(notebooks):
             t0 = time.perf_counter()
@@ -284,6 +323,15 @@ def build_site(
                 )
             )
             log(f"  {path.name}")
+        if reference is not None:
+            items.append(
+                ITEM.format(
+                    thumb="",
+                    href="api/index.html",
+                    title="API reference",
+                    subtitle="Every public name of <code>workbench</code>, from its docstrings",
+                )
+            )
         index = INDEX.format(
             title=html.escape(TITLE),
             intro=html.escape(INTRO),
@@ -298,6 +346,17 @@ def build_site(
             out.rename(old)
         site.rename(out)
     return out / "index.html"
+
+
+def load_reference_builder(path: Path):
+    """Import the API reference's build script (``docs/api/build.py``) as a module."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("workbench_api_build", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -317,6 +376,12 @@ def main(argv: list[str] | None = None) -> int:
         action="append",
         help="a markdown file to include as a page (default: docs/readings.md, if there)",
     )
+    parser.add_argument(
+        "--api",
+        type=Path,
+        default=Path("docs/api"),
+        help="the API reference's folder, with build.py (default: docs/api, if there)",
+    )
     parser.add_argument("--timeout", type=int, default=CELL_TIMEOUT, help="seconds per cell")
     args = parser.parse_args(argv)
     notebooks = args.notebooks or sorted(Path("notebooks").glob("*.ipynb"))
@@ -325,6 +390,14 @@ def main(argv: list[str] | None = None) -> int:
     documents = args.document
     if documents is None:
         documents = [p for p in [Path("docs/readings.md")] if p.is_file()]
+    reference = names = None
+    if (args.api / "build.py").is_file():
+        builder = load_reference_builder(args.api / "build.py")
+        names = args.api / "README.md"
+
+        def reference(folder: Path, mathjax_src: str) -> Mapping[str, str]:
+            return builder.build_reference(folder, mathjax_src).anchors
+
     print(f"Building the site of {len(notebooks)} notebooks into {args.out}/ ...", flush=True)
     t0 = time.perf_counter()
     try:
@@ -333,6 +406,8 @@ def main(argv: list[str] | None = None) -> int:
             notebooks,
             documents=documents,
             thumbnails=args.thumbnails,
+            reference=reference,
+            reference_names=names,
             timeout=args.timeout,
         )
     except (ValueError, RuntimeError) as exc:
