@@ -29,11 +29,11 @@ pytest.importorskip("nbconvert")
 import offline_browser  # noqa: E402
 from executed_notebooks import executed  # noqa: E402
 
-from workbench.site import build_site, load_reference_builder  # noqa: E402
+from workbench.site import GUIDES, build_site, load_reference_builder  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
-DOCUMENTS = [p for p in [ROOT / "docs" / "readings.md"] if p.is_file()]
+DOCUMENTS = [p for p in map(ROOT.joinpath, GUIDES) if p.is_file()]
 API = ROOT / "docs" / "api"
 
 offline_browser.check_requirements()
@@ -125,7 +125,7 @@ def test_links_to_a_name_land_on_its_entry_in_the_reference(tmp_path):
     assert calls == [("api", "../_static/mathjax/tex-svg-full.js")]
     page = (site / "01_one.html").read_text(encoding="utf-8")
     assert 'href="api/index.html#workbench.f"' in page
-    assert 'href="../docs/api/README.md"' in page, "a link without a name is left alone"
+    assert 'href="api/index.html"' in page, "a link without a name goes to the index"
     assert 'href="api/index.html"' in (site / "index.html").read_text()
     assert (site / "_static" / "mathjax" / "tex-svg-full.js").is_file()
 
@@ -140,6 +140,8 @@ def test_links_to_a_name_land_on_its_entry_in_the_reference(tmp_path):
             log=print,
         )
     assert not (tmp_path / "other").exists()
+    with pytest.raises(ValueError, match="reference_names: links to the reference need"):
+        build_site(tmp_path / "other", [nb_path], executed=runs, reference_names=names)
 
 
 @pytest.mark.skipif(offline_browser.missing() is not None, reason=str(offline_browser.missing()))

@@ -7,6 +7,7 @@ builds, with :func:`build_site`::
     out/site/index.html                     the notebooks, their titles and thumbnails
     out/site/01_dmoc.html, ...              one executed notebook a page
     out/site/readings.html                  docs/readings.md, which the notebooks link to
+    out/site/extending.html                 docs/extending.md, the guide to extending it
     out/site/api/index.html, ...            the API reference (docs/api/build.py, Sphinx)
     out/site/_static/mathjax/tex-svg-full.js  MathJax 3, shared by the pages
     out/site/_static/thumbnails/*.png       the README thumbnails, where there are some
@@ -41,6 +42,8 @@ import nbformat
 from . import __version__
 from ._html import MATHJAX_COMPONENT, html_exporter, mathjax_file, notebook_title
 
+#: The documents the site includes by default, where they are.
+GUIDES = ("docs/readings.md", "docs/extending.md")
 #: Seconds a notebook cell may take before the build fails.
 CELL_TIMEOUT = 600
 
@@ -161,8 +164,8 @@ def _relink(
 
     ``base`` is the folder of the page's source; ``pages`` maps each source (resolved)
     to its page's file name. A link to the file ``names`` (resolved) with a fragment
-    ``#workbench.X`` goes to the address ``entries["workbench.X"]`` instead. Other
-    links are left as they are.
+    ``#workbench.X`` goes to the address ``entries["workbench.X"]`` instead, and one
+    without a fragment to the reference's index. Other links are left as they are.
 
     Raises
     ------
@@ -173,7 +176,9 @@ def _relink(
     def repl(m: re.Match) -> str:
         target, fragment = m.group(1), m.group(2) or ""
         source = (base / unquote(target)).resolve()
-        if names is not None and source == names and fragment:
+        if names is not None and source == names and not fragment:
+            return 'href="api/index.html"'
+        if names is not None and source == names:
             name = unquote(fragment[1:])
             if name not in (entries or {}):
                 raise ValueError(f"a link to {name!r} from {base}: no such entry in the reference")
@@ -218,7 +223,7 @@ def build_site(
         folder. ``docs/api/build.py`` has one. The index links to ``api/index.html``.
     reference_names : Path, optional
         The file that the notebooks link to, with a name as the fragment, for that
-        name's entry in the reference (``docs/api/README.md``).
+        name's entry in the reference (``docs/api/README.md``); only with ``reference``.
     timeout : int
         Seconds a cell may take.
     log : callable
@@ -254,6 +259,8 @@ def build_site(
     stems = [p.stem for p in [*notebooks, *documents]]
     if len(set(stems)) < len(stems) or "index" in stems:
         raise ValueError(f"notebooks, documents: page names must be unique, not index: {stems}")
+    if reference_names is not None and reference is None:
+        raise ValueError("reference_names: links to the reference need reference= to build it")
     mathjax = mathjax_file()  # fails early, before anything runs, if MathJax is missing
     executed = dict(executed or {})
     pages = {p.resolve(): f"{p.stem}.html" for p in [*notebooks, *documents]}
@@ -374,7 +381,8 @@ def main(argv: list[str] | None = None) -> int:
         "--document",
         type=Path,
         action="append",
-        help="a markdown file to include as a page (default: docs/readings.md, if there)",
+        help="a markdown file to include as a page (default: docs/readings.md and "
+        "docs/extending.md, where there)",
     )
     parser.add_argument(
         "--api",
@@ -389,7 +397,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("no notebooks given, and none in ./notebooks")
     documents = args.document
     if documents is None:
-        documents = [p for p in [Path("docs/readings.md")] if p.is_file()]
+        documents = [p for p in map(Path, GUIDES) if p.is_file()]
     reference = names = None
     if (args.api / "build.py").is_file():
         builder = load_reference_builder(args.api / "build.py")
