@@ -159,8 +159,11 @@ def write_sources(srcdir: Path, by_group: dict[str, list[Entry]]) -> None:
 
 
 def _mathjax_file() -> Path:
-    from workbench._html import mathjax_file
-
+    """The bundled MathJax, found by the site's own code (only for a standalone build)."""
+    try:  # where the subpackage layout puts it
+        from workbench.site.html import mathjax_file
+    except ImportError:  # the flat layout of before; drop this branch once it is merged
+        from workbench._html import mathjax_file
     return mathjax_file()
 
 
