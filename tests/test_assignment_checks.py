@@ -20,10 +20,13 @@ other questions.
 The tests are the ones ``otter assign`` writes into the autograder zip, run by otter's
 own test runner (``ExceptionTestFile.run``: what grading runs in the kernel, and
 otter's scoring), against the namespace of the solutions notebook, executed once in
-this process. Each question's tests take only that question's answers (asserted
-below): otter passes a test nothing but its arguments, so replacing one answer leaves
-the other questions' scores as they were. Grading a notebook per answer and kind with
-``grade.py`` instead would cost about 60 notebooks of 10-18 CPU seconds each.
+this process; all of them pass on it. Each question's tests take only that question's
+answers (asserted below), and otter passes a test nothing but its arguments: replacing
+one answer leaves every test that does not take it, in its question and in the
+others, exactly as it was, so only the tests that take it are run again. Grading a
+notebook per answer and kind with ``grade.py`` instead would cost about 90 notebooks of
+10-18 CPU seconds each; the grader's own path is covered by ``test_assignments.py``
+(the solutions and the blank student version, through ``grade.py`` and its re-check).
 """
 
 from __future__ import annotations
@@ -126,16 +129,22 @@ def test_spoiled_answers_score_zero_on_their_question(folder, tmp_path_factory):
     wrong = []
     for name, q in sorted(owner.items()):
         assert name in env, f"{folder}: the solutions define no {name}"
+        # The tests that do not take `name` get the very arguments they passed with
+        # above, so only the tests that take it run again: each must fail.
         tf = tests[q]
-        takes = {tc.name for tc in tf.test_cases if name in tc.body._get_func_params()}
-        left = tf.possible - sum(tc.points for tc in tf.test_cases if tc.name in takes)
+        takes = [tc for tc in tf.test_cases if name in tc.body._get_func_params()]
+        sub = ExceptionTestFile(tf.name, tf.path, takes, all_or_nothing=tf.all_or_nothing)
+        sub.source = tf.source  # for otter's messages, which quote the failing line
         for kind in KINDS:
-            score = grade(tf, {**env, name: spoil(env[name], kind)}, work)
-            if set(failures(tf)) != takes or score != left:
-                wrong.append(
-                    f"{q} {name} {kind}: {score} of {tf.possible}, failed"
-                    f" {sorted(failures(tf))}, must fail exactly {sorted(takes)}"
-                )
+            score = grade(sub, {**env, name: spoil(env[name], kind)}, work)
+            if score != 0 or len(failures(sub)) != len(takes):
+                kept = sorted(set(tc.name for tc in takes) - set(failures(sub)))
+                wrong.append(f"{q} {name} {kind}: {score} points kept, by {kept}")
+            for test, message in failures(sub).items():
+                # the test's own message, not a stray exception
+                said = message.partition("\nAssertionError: ")[2]
+                if len(said) < 20:
+                    wrong.append(f"{q} {name} {kind}: {test} says only {message[-200:]!r}")
     assert not wrong, "spoiled answers kept points:\n" + "\n".join(wrong)
 
 
