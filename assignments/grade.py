@@ -36,6 +36,8 @@ import argparse
 import ast
 import concurrent.futures
 import csv
+import hashlib
+import io
 import json
 import math
 import os
@@ -43,12 +45,14 @@ import re
 import shutil
 import signal
 import stat
+import struct
 import subprocess
 import sys
 import tempfile
 import threading
 import time
 import zipfile
+import zlib
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -59,9 +63,36 @@ from tamper import suspicious_source  # noqa: E402
 
 CHILD = Path(__file__).resolve().parent / "grade_child.py"
 KERNEL_SITE = Path(__file__).resolve().parent / "kernel_site"  # sitecustomize of children
-MAX_FILE = 64 << 20  # bytes of one notebook, test or exported variable
+MAX_FILE = 64 << 20  # bytes of one submitted file, notebook, test or exported variable
 MAX_RESULT = 1 << 20  # bytes of a child's JSON result
-FIXED = ("total", "possible", "error", "isolation", "flags")
+MAX_ZIP_ENTRIES = 1000  # entries of a submitted zip (otter's export holds a handful)
+MAX_ZIP_TOTAL = 256 << 20  # bytes of a submitted zip's entries, uncompressed, in all
+MAX_ZIP_DEPTH = 8  # folders deep of a submitted zip's entry names
+MAX_LOG = 64 << 10  # bytes of a row's log for the instructor (the end of the child's)
+MAX_DETAIL = 80  # characters of the detail of an error cause
+
+#: the flag of a ``timeout`` row where no cgroup held the other children to their share
+UNFAIR_TIMEOUT = "timeout beside other submissions without a CPU share: re-grade alone"
+FIXED = ("total", "possible", "error", "isolation", "flags", "log")
+
+#: ``error`` of a child that timed out after using all of its CPU share to the end
+TIMEOUT_AT_SHARE = "timeout (used all its CPU share)"
+
+#: every ``error`` the grader writes begins with one of these (``recheck`` may come
+#: first, for a re-check that failed); what follows is a bounded detail in parentheses
+CAUSES = (
+    "timeout",
+    "memory",
+    "died",
+    "tampered",
+    "wrong assignment",
+    "unreadable",
+    "grader:",
+)
+
+
+class Unreadable(Exception):
+    """A submitted file that is not graded; its message is a detail for the error column."""
 
 
 class Autograder:
@@ -123,17 +154,130 @@ def _test_points(tree: ast.Module) -> float:
     return total
 
 
+def read_submission(path: Path) -> bytes:
+    """The bytes of a submitted file, which must be a regular file of at most ``MAX_FILE``.
+
+    Opened without following a link and without blocking (a FIFO), checked on the
+    descriptor that was opened, and read from it: a link, FIFO, device or folder raises
+    :class:`Unreadable` (``not a regular file``), and a larger file is refused unread.
+    """
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        if os.path.islink(path) or exc.errno in (getattr(os, "ELOOP", -1),):
+            raise Unreadable("not a regular file") from None
+        raise Unreadable("cannot be opened") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise Unreadable("not a regular file")
+        if info.st_size > MAX_FILE:
+            raise Unreadable(f"larger than {MAX_FILE >> 20} MiB")
+        data = os.read(fd, info.st_size + 1)  # one buffer of the file's size
+        while len(data) <= info.st_size and (more := os.read(fd, info.st_size + 1 - len(data))):
+            data += more  # a short read (a network file system)
+    finally:
+        os.close(fd)
+    if len(data) > MAX_FILE:  # it grew while read
+        raise Unreadable(f"larger than {MAX_FILE >> 20} MiB")
+    return data
+
+
+def check_zip(data: bytes) -> None:
+    """Refuse a zip whose directory is too large, before :mod:`zipfile` reads it.
+
+    The entry count and the directory's size come from the end-of-directory record
+    (ZIP64 too), read without building the list of entries; then the entries' total
+    size and nesting are checked.
+    """
+    end = data.rfind(b"PK\x05\x06", max(0, len(data) - (1 << 16) - 22))
+    if end < 0 or len(data) < end + 22:
+        raise Unreadable("not a zip")
+    entries, size = struct.unpack_from("<HI", data, end + 10)
+    locator = end - 20
+    if locator >= 0 and data[locator : locator + 4] == b"PK\x06\x07":  # ZIP64
+        (at,) = struct.unpack_from("<Q", data, locator + 8)
+        if at + 56 > len(data) or data[at : at + 4] != b"PK\x06\x06":
+            raise Unreadable("not a zip")
+        entries, size = struct.unpack_from("<QQ", data, at + 32)
+    if entries > MAX_ZIP_ENTRIES or size > MAX_ZIP_ENTRIES * (46 + 2 * 1024):
+        raise Unreadable(f"a zip of more than {MAX_ZIP_ENTRIES} entries")
+
+
 def submission_notebook(path: Path) -> tuple[str, bytes]:
-    """The notebook of a submission (an ``.ipynb``, or the one inside otter's zip)."""
+    """The notebook of a submission (an ``.ipynb``, or the one inside otter's zip).
+
+    Raises :class:`Unreadable` for whatever is the submission's fault: a file that is
+    not regular or too large, a zip with too many entries, too much data in all, too
+    deep a nesting, no single notebook at its top, or a corrupt stream.
+    """
+    data = read_submission(path)
     if path.suffix == ".ipynb":
-        if path.stat().st_size > MAX_FILE:
-            raise ValueError("notebook larger than 64 MiB")
-        return path.name, path.read_bytes()
-    with zipfile.ZipFile(path) as zf:
-        nbs = [i for i in zf.infolist() if i.filename.endswith(".ipynb") and "/" not in i.filename]
-        if len(nbs) != 1 or nbs[0].file_size > MAX_FILE:
-            raise ValueError("the zip must hold exactly one notebook (of at most 64 MiB)")
-        return Path(nbs[0].filename).name, zf.read(nbs[0])
+        return path.name, data
+    check_zip(data)
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            infos = zf.infolist()
+            if len(infos) > MAX_ZIP_ENTRIES:
+                raise Unreadable(f"a zip of more than {MAX_ZIP_ENTRIES} entries")
+            if sum(i.file_size for i in infos) > MAX_ZIP_TOTAL:
+                raise Unreadable(f"a zip of more than {MAX_ZIP_TOTAL >> 20} MiB in all")
+            if any(i.filename.count("/") > MAX_ZIP_DEPTH for i in infos):
+                raise Unreadable(f"a zip nested more than {MAX_ZIP_DEPTH} folders deep")
+            nbs = [i for i in infos if i.filename.endswith(".ipynb") and "/" not in i.filename]
+            if len(nbs) != 1 or nbs[0].file_size > MAX_FILE:
+                raise Unreadable("the zip must hold exactly one notebook of at most 64 MiB")
+            with zf.open(nbs[0]) as fh:
+                notebook = fh.read(MAX_FILE + 1)
+            if len(notebook) > MAX_FILE:
+                raise Unreadable("the zip must hold exactly one notebook of at most 64 MiB")
+            return Path(nbs[0].filename).name, notebook
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as exc:
+        raise Unreadable(f"a corrupt zip ({type(exc).__name__})") from None
+    except RuntimeError:  # zipfile: an encrypted entry
+        raise Unreadable("an encrypted zip") from None
+
+
+def safe_name(name: str) -> str:
+    r"""A file name as the table and the console show it: printable, and no formula.
+
+    Bytes that are not UTF-8 become ``\xNN``, a newline ``\n``, a tab ``\t``, other
+    control characters ``\xNN`` or ``\uNNNN``, a backslash ``\\``; a name that a
+    spreadsheet would read as a formula (a leading ``=``, ``+``, ``-``, ``@``) or that
+    begins with ``'`` gets a ``'`` in front. The mapping is one to one, so a resumed
+    run finds each file's row.
+    """
+    text = escape(os.fsencode(name))
+    if text[:1] in ("=", "+", "-", "@", "'"):
+        text = "'" + text
+    return text
+
+
+def escape(data: bytes, keep_newlines: bool = False) -> str:
+    """``data`` as printable text: UTF-8 kept, anything else and controls as escapes."""
+    out = []
+    for ch in data.decode("utf-8", "surrogateescape"):
+        code = ord(ch)
+        if ch == "\\":
+            out.append("\\\\")
+        elif ch == "\n":
+            out.append("\n" if keep_newlines else "\\n")
+        elif ch == "\t":
+            out.append("\\t")
+        elif 0xDC80 <= code <= 0xDCFF:  # a byte that is not UTF-8
+            out.append(f"\\x{code - 0xDC00:02x}")
+        elif not ch.isprintable():
+            out.append(f"\\x{code:02x}" if code < 256 else f"\\u{code:04x}")
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
+def detail(text: str) -> str:
+    """A bounded, printable detail of an error cause (one line, ``MAX_DETAIL`` chars)."""
+    # the table's names are escaped already; a table edited by hand may hold anything
+    return "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in text)[:MAX_DETAIL]
 
 
 class Grader:
@@ -143,6 +287,11 @@ class Grader:
         self.ag, self.args, self.temp = ag, args, temp
         self.mode, self.mode_reason = sandbox.probe()
         self.cgroups, self.cgroups_reason = cgroups.available()
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+        #: each child's share of the CPU, in cores: the machine's cores over --jobs
+        self.cpu_share = (cores or os.cpu_count() or 1) / max(args.jobs, 1)
+        #: True if the kernel holds each child to its share (a cgroup's ``cpu`` quota)
+        self.cpu_fair = self.cgroups and cgroups.cpu_available()
         self.readonly = sorted(sandbox.python_paths() | {str(KERNEL_SITE)})
         self.children: set[subprocess.Popen] = set()
         self.lock = threading.Lock()
@@ -159,11 +308,15 @@ class Grader:
         env.update(MKL_NUM_THREADS="1", PYDEVD_DISABLE_FILE_VALIDATION="1")
         return env
 
-    def run_child(self, task: str, fill, extra: dict) -> tuple[dict | None, str | None, Path]:
+    def run_child(
+        self, task: str, fill, extra: dict, notes: list[str] | None = None
+    ) -> tuple[dict | None, str | None, Path]:
         """Run one child: ``(result, None, work)`` or ``(None, cause, work)``.
 
         ``fill(work)`` writes the child's private folder and returns the paths in it to
-        keep read-only; ``extra`` adds to the child's spec.
+        keep read-only; ``extra`` adds to the child's spec. The end of the child's
+        output (at most ``MAX_LOG`` bytes, read from the end of its log, however large
+        that is) is appended to ``notes``, for the row's log.
         """
         with self.lock:
             if self.stopping:
@@ -185,14 +338,17 @@ class Grader:
             "env": {},
             "assignment": self.ag.assignment,
             "export": self.ag.export,
+            # the re-check runs isolated (``-I``): the grader's PYTHONPATH, read-only
+            "sys_path": [e for e in os.environ.get("PYTHONPATH", "").split(os.pathsep) if e],
             **extra,
         }
         (private / "spec.json").write_text(json.dumps(spec), encoding="utf-8")
-        argv = sandbox.command(self.mode, [sys.executable, str(CHILD), str(private / "spec.json")])
+        python = [sys.executable, "-I"] if task == "recheck" else [sys.executable]
+        argv = sandbox.command(self.mode, [*python, str(CHILD), str(private / "spec.json")])
         group = None
         if self.cgroups:
             try:
-                group = cgroups.Cgroup(spec["memory"])
+                group = cgroups.Cgroup(spec["memory"], cpus=self.cpu_share)
             except OSError:
                 pass  # this child without (the batch's first line says they work)
             else:
@@ -227,6 +383,8 @@ class Grader:
             cause = None
         except subprocess.TimeoutExpired:
             cause = "timeout"
+            if group is not None and group.cpu_limited and group.throttled():
+                cause = TIMEOUT_AT_SHARE  # it used all the CPU it may have, to the end
         finally:
             _kill(proc)
             with self.lock:
@@ -235,36 +393,80 @@ class Grader:
             if group is not None:
                 group.close()  # and whatever left the child's session, in "process" mode
         reader.join(timeout=5)
+        tail = log_tail(private / "child.log")
+        if notes is not None and tail:
+            text = tail.decode("utf-8", "surrogateescape")
+            notes.append(f"--- the end of the {task} child's output ---\n{text}")
         if cause:
             return None, cause, work
         raw = b"".join(chunks)
         if not raw:
-            tail = (private / "child.log").read_bytes()[-4000:]
             return None, "memory" if oom or b"MemoryError" in tail else "died", work
         try:
             result = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError):
+        except (UnicodeDecodeError, ValueError, RecursionError):
             return None, "tampered", work
         if oom and isinstance(result, dict):  # the kernel was killed for the group's memory
             result["memory_error"] = True
         return result, None, work
 
     def grade(self, path: Path) -> dict:
-        """The grade table row of one submission; never raises for a bad submission."""
+        """The grade table row of one submission; never raises for a bad submission.
+
+        What the children said freely (their output, their own error messages) goes to
+        the row's log (``log`` column: a file in the folder ``<table>.logs``), escaped
+        and at most ``MAX_LOG`` bytes; the row itself holds only the grader's words.
+        """
+        notes: list[str] = []
         try:
-            return self._grade(path)
+            row = self._grade(path, notes)
         except KeyboardInterrupt:
             raise
         except Exception as exc:  # a fault of the grader's machine (disk full, ...)
-            row = {"file": path.name, "isolation": self.mode, "flags": ""}
-            return self._failed(row, f"grader: {exc!r}"[:300])
+            row = {"file": safe_name(path.name), "isolation": self.mode, "flags": ""}
+            notes.append(f"grader: {exc!r}")
+            row = self._failed(row, f"grader: {detail(type(exc).__name__)}")
+        if row.get("error") and row["error"].startswith("timeout") and not self._fair():
+            # another child may have taken this one's CPU: no cgroup held it to its share
+            flags = [f for f in row["flags"].split("; ") if f]
+            flags.append(UNFAIR_TIMEOUT)
+            row["flags"] = "; ".join(flags)
+        row["log"] = self._write_log(path, row, notes) if (row["error"] or row["flags"]) else ""
+        return row
 
-    def _grade(self, path: Path) -> dict:
-        row = {"file": path.name, "isolation": self.mode, "flags": ""}
+    def _fair(self) -> bool:
+        """True if no child can have used more than its share of the CPU."""
+        return getattr(self, "cpu_fair", False) or getattr(self.args, "jobs", 1) <= 1
+
+    def _write_log(self, path: Path, row: dict, notes: list[str]) -> str:
+        """Write the row's log (whole or not at all); its name, or "" if none was written."""
+        folder = getattr(self, "logs", None)
+        if folder is None:
+            return ""
+        name = hashlib.sha256(os.fsencode(path.name)).hexdigest()[:16] + ".log"
+        head = f"file: {row['file']}\nerror: {row['error']}\nflags: {row['flags']}\n"
+        # each note's end (the end of a child's output is what tells), a share of the cap
+        share = MAX_LOG // max(len(notes) + 1, 3)
+        body = [escape(n.encode("utf-8", "surrogateescape")[-share:], True) for n in notes]
+        text = "\n".join([head, *body])
+        data = text.encode("utf-8")[:MAX_LOG]
+        try:
+            folder.mkdir(exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=folder)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.replace(tmp, folder / name)
+        except OSError:
+            return ""
+        return f"{folder.name}/{name}"
+
+    def _grade(self, path: Path, notes: list[str] | None = None) -> dict:
+        notes = [] if notes is None else notes
+        row = {"file": safe_name(path.name), "isolation": self.mode, "flags": ""}
         try:
             nb_name, nb_bytes = submission_notebook(path)
-        except (OSError, ValueError, zipfile.BadZipFile) as exc:
-            return self._failed(row, f"unreadable: {exc}")
+        except Unreadable as exc:
+            return self._failed(row, f"unreadable ({detail(str(exc))})")
         flags = suspicious_source(nb_bytes)
 
         def fill_grade(work: Path) -> tuple[str, ...]:
@@ -272,14 +474,16 @@ class Grader:
             (work / "submission" / nb_name).write_bytes(nb_bytes)
             return protected
 
-        result, cause, work = self.run_child("grade", fill_grade, {"notebook": nb_name})
+        result, cause, work = self.run_child("grade", fill_grade, {"notebook": nb_name}, notes)
         try:
-            scores, cause = self._validate(result, cause)
+            scores, cause = self._validate(result, cause, notes)
             if scores is None:
                 row["flags"] = "; ".join(flags)
                 return self._failed(row, cause)
             re_scores, re_cause = (
-                (None, None) if self.args.no_recheck else self._recheck(work, _passed(result))
+                (None, None)
+                if self.args.no_recheck
+                else self._recheck(work, _passed(result), notes)
             )
         finally:
             shutil.rmtree(work.parent, ignore_errors=True)
@@ -302,15 +506,24 @@ class Grader:
         row["flags"] = "; ".join(flags)
         return row
 
-    def _validate(self, result, cause) -> tuple[dict | None, str | None]:
-        """Per-question scores of a child's result, or ``(None, cause)``."""
+    def _validate(self, result, cause, notes: list[str] | None = None):
+        """Per-question scores of a child's result, or ``(None, cause)``.
+
+        The cause is one of ``CAUSES``; a child's own words go to ``notes`` only.
+        """
         if result is None:
             return None, cause
         if not isinstance(result, dict):
             return None, "tampered"
         err = result.get("error")
         if err is not None:
-            return None, "memory" if err == "memory" else f"died ({err})"[:300]
+            if notes is not None:
+                notes.append(f"the child's error: {str(err)[: MAX_LOG // 4]}")
+            if err == "memory":
+                return None, "memory"
+            if isinstance(err, str) and err.startswith("not a notebook of assignment"):
+                return None, "wrong assignment"
+            return None, "died"
         qs = result.get("questions")
         if not isinstance(qs, dict) or set(qs) != set(self.ag.points):
             return None, "tampered"
@@ -330,7 +543,9 @@ class Grader:
         )
         return scores, None
 
-    def _recheck(self, graded: Path, passed: dict) -> tuple[dict | None, str | None]:
+    def _recheck(
+        self, graded: Path, passed: dict, notes: list[str] | None = None
+    ) -> tuple[dict | None, str | None]:
         """Scores of the variables the grade child exported, checked in a fresh child.
 
         ``passed`` maps a question to the kernel's pass/fail of each of its tests, by
@@ -345,9 +560,9 @@ class Grader:
             return (*protected, "export")
 
         extra = {"passed": passed, "timeout": self.args.timeout}
-        result, cause, work = self.run_child("recheck", fill, extra)
+        result, cause, work = self.run_child("recheck", fill, extra, notes)
         try:
-            return self._validate(result, cause)
+            return self._validate(result, cause, notes)
         finally:
             shutil.rmtree(work.parent, ignore_errors=True)
 
@@ -409,6 +624,17 @@ def _passed(result: dict) -> dict[str, dict[str, bool]]:
     return passed  # a test left out is re-checked
 
 
+def log_tail(path: Path, limit: int = MAX_LOG) -> bytes:
+    """The last ``limit`` bytes of a child's log, however large the log is (never all)."""
+    try:
+        with path.open("rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            fh.seek(max(0, size - limit))
+            return fh.read(limit)
+    except OSError:
+        return b""
+
+
 def _read_capped(fd: int, chunks: list[bytes]) -> None:
     with os.fdopen(fd, "rb") as fh:
         total = 0
@@ -458,13 +684,17 @@ def write_table(rows: list[dict], out: Path) -> None:
 
 
 def describe(row: dict) -> str:
+    """The console's line of a row (the file name as ``safe_name`` wrote it)."""
     text = f"{row['file']}: {float(row['total']):g} / {float(row['possible']):g}"
     text += f"  [isolation: {row['isolation']}]"
     if row.get("error"):
         text += f"  error: {row['error']}"
     if row.get("flags"):
         text += f"  FLAGGED: {row['flags']}"
-    return text
+    if row.get("log"):
+        text += f"  (log: {row['log']})"
+    # the table's names are escaped already; a table edited by hand may hold anything
+    return "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in text)
 
 
 def _save(rows: list[dict], out: Path) -> bool:
@@ -497,7 +727,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--timeout and --memory must be positive and --jobs at least 1")
     if args.submissions.is_dir():
         paths = sorted(p for p in args.submissions.iterdir() if p.suffix in (".ipynb", ".zip"))
-    elif args.submissions.is_file():
+    elif os.path.lexists(args.submissions):  # a link or a FIFO gets its row too
         paths = [args.submissions]
     else:
         parser.error(f"submissions {args.submissions} do not exist")
@@ -510,7 +740,7 @@ def main(argv: list[str] | None = None) -> int:
     # a row that failed for a fault of the grader's machine (disk full, ...) is graded again
     rows = [r for r in read_table(args.output) if not r.get("error", "").startswith("grader:")]
     done = {r["file"] for r in rows}
-    todo = [p for p in paths if p.name not in done]
+    todo = [p for p in paths if safe_name(p.name) not in done]
     if done:
         print(f"resuming {args.output}: {len(done)} graded, {len(todo)} to go", flush=True)
 
@@ -519,9 +749,18 @@ def main(argv: list[str] | None = None) -> int:
     grader = None
     try:
         grader = Grader(ag, args, temp)
+        grader.logs = args.output.parent / f"{args.output.name}.logs"
         print(f"isolation: {grader.mode} ({grader.mode_reason})", flush=True)
         limits = grader.cgroups_reason if grader.cgroups else f"none ({grader.cgroups_reason})"
         print(f"limits in all per submission: {limits}", flush=True)
+        if grader.cpu_fair:
+            print(f"CPU: each submission gets at most {grader.cpu_share:.2g} cores", flush=True)
+        elif args.jobs > 1:
+            print(
+                "WARNING: no CPU share per submission here; a timeout beside others is "
+                "flagged for review",
+                flush=True,
+            )
         if grader.mode != "namespaces":
             print(
                 "WARNING: no sandbox on this machine; submissions run with your rights and "

@@ -29,11 +29,19 @@ import os
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+HERE = str(Path(__file__).resolve().parent)
+sys.path.insert(0, HERE)
 
 # this folder, on the path just above; imported before the sandbox hides it
 import sandbox  # noqa: E402
 from recheck import run as recheck  # noqa: E402  (the ``recheck`` task)
+
+# The re-check runs in Python's isolated mode (``-I``: no script folder, working folder,
+# PYTHONPATH or user site on the path); this folder was needed only for the two imports
+# above, and the folders the grader's PYTHONPATH named (the workbench of a checkout)
+# come after the standard library, so nothing can shadow it.
+if sys.flags.isolated:
+    sys.path.remove(HERE)
 
 EXPORT_CELL = """\
 def __export_for_recheck(names, folder):
@@ -109,6 +117,10 @@ def grade(spec: dict, here: Path) -> dict:
 def main() -> None:
     spec_path = Path(sys.argv[1])
     spec = json.loads(spec_path.read_text(encoding="utf-8"))
+    if sys.flags.isolated:
+        stdlib = os.path.dirname(os.__file__)
+        at = next((i + 1 for i, e in enumerate(sys.path) if e == stdlib), len(sys.path))
+        sys.path[at:at] = [e for e in spec.get("sys_path", []) if e not in sys.path]
     fd = spec["result_fd"]
     os.set_inheritable(fd, False)  # the kernel and whatever it starts never get the pipe
     private = spec_path.parent

@@ -377,16 +377,64 @@ class StudentFunction:
 # -------------------------------------------------------------------------- runner
 
 
+#: modules the runner or a test may import late (in a function, or by name): imported
+#: before the first host, so none is looked up once the submission's code has run
+PREIMPORT = (
+    "tomllib",
+    "json",
+    "math",
+    "cmath",
+    "fractions",
+    "decimal",
+    "statistics",
+    "warnings",
+    "traceback",
+    "inspect",
+    "numpy",
+    "numpy.linalg",
+    "dill",
+)
+
+
+def seal_path(mode: str) -> None:
+    """Keep on ``sys.path`` only folders that nothing the submission runs can write.
+
+    Called once everything is imported, before the first host. In the
+    ``"namespaces"`` sandbox only entries on a read-only mount stay (a checkout below
+    ``/tmp`` has its folders recreated, writable, on the sandbox's ``/tmp``). In the
+    ``"process"`` mode the entries that do not exist (they could be created) and the
+    writable ones ahead of the standard library (which could shadow it) go; the rest
+    is your Python environment, which a submission in that mode could rewrite anyway.
+    """
+    stdlib = os.path.dirname(os.__file__)
+    kept, before_stdlib = [], True
+    for entry in sys.path:
+        if os.path.realpath(entry or ".") == os.path.realpath(stdlib):
+            before_stdlib = False
+        try:
+            read_only = bool(os.statvfs(entry).f_flag & os.ST_RDONLY)
+        except (OSError, ValueError):
+            continue  # absent: it could be created later
+        if mode == "namespaces" and not read_only:
+            continue
+        if before_stdlib and not read_only and os.access(entry, os.W_OK):
+            continue
+        kept.append(entry)
+    sys.path[:] = kept
+    sys.path_importer_cache.clear()
+
+
 def _preimport(sources: dict[Path, str]) -> None:
     """Import every module the tests import, before any host is forked.
 
     A host inherits them, so loading the exported files (an ``Arm`` needs
-    ``workbench.dmoc``) costs no second import.
+    ``workbench.dmoc``) costs no second import. And the runner looks up no module
+    after a host has run the submission's code (which might have written one).
     """
     import importlib
 
-    import dill  # noqa: F401  (every host uses it)
-    import numpy  # noqa: F401
+    for name in PREIMPORT:
+        importlib.import_module(name)
 
     for source in sources.values():
         for node in ast.walk(ast.parse(source)):
@@ -431,6 +479,7 @@ def run(spec: dict, here: Path) -> dict:
     os.chdir(here / "submission")
     sources = {p: p.read_text(encoding="utf-8") for p in sorted(Path("tests").glob("*.py"))}
     _preimport(sources)
+    seal_path(spec.get("mode", "process"))
     questions = {}
     for path, source in sources.items():
         cases = []

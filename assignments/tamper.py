@@ -44,8 +44,8 @@ def suspicious_source(notebook: bytes) -> list[str]:
         nb = json.loads(notebook.decode("utf-8"))
         cells = [c for c in nb.get("cells", []) if c.get("cell_type") == "code"]
         sources = ["".join(c.get("source", "")) for c in cells]
-    except (UnicodeDecodeError, ValueError, AttributeError, TypeError):
-        return ["not a readable notebook"]
+    except (UnicodeDecodeError, ValueError, AttributeError, TypeError, RecursionError):
+        return ["not a readable notebook"]  # deeply nested JSON too: the submission's fault
     found = []
     codes = []
     for source in sources:
@@ -72,7 +72,7 @@ def patches_a_module(codes: list[str]) -> bool:
     for code in codes:
         try:
             trees.append(ast.parse(code))
-        except (SyntaxError, ValueError):
+        except (SyntaxError, ValueError, RecursionError, MemoryError):
             continue
     imported = set()
     for tree in trees:

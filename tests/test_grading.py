@@ -622,7 +622,7 @@ def test_a_recheck_that_fails_leaves_no_score(tmp_path):
     }
     answers = {"grade": (forged, None), "recheck": (None, "died")}
 
-    def run_child(task, fill, extra):
+    def run_child(task, fill, extra, notes=None):
         work = tmp_path / task / "work"
         work.mkdir(parents=True)
         return (*answers[task], work)
