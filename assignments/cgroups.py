@@ -103,6 +103,8 @@ class Cgroup:
     """
 
     def __init__(self, memory: int, cpus: float | None = None):
+        if cpus is not None and not (math.isfinite(cpus) and cpus > 0):
+            raise ValueError(f"cpus must be a positive number of cores, not {cpus!r}")
         layout = _layout()
         if layout is None:
             raise OSError("no pids and memory controllers to use")
@@ -140,8 +142,6 @@ class Cgroup:
             raise
 
     def _limit_cpu(self, folder: Path, cpus: float) -> None:
-        if not (math.isfinite(cpus) and cpus > 0):
-            raise ValueError(f"cpus must be a positive number of cores, not {cpus!r}")
         quota = max(int(cpus * PERIOD_US), 1000)  # the kernel's least quota is 1 ms
         if (folder / "cpu.max").exists():  # v2
             (folder / "cpu.max").write_text(f"{quota} {PERIOD_US}")

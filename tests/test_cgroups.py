@@ -106,3 +106,36 @@ def test_the_memory_of_all_processes_is_capped():
         assert not group.oom_killed()
     finally:
         group.close()
+
+
+@pytest.mark.skipif(not cgroups.cpu_available(), reason="no cgroup cpu controller here")
+def test_many_spinners_share_one_quota():
+    """Eight processes spinning in their own sessions use at most the group's quota.
+
+    The quota is the kernel's hard cap: over a wall time ``t`` the group's CPU time is
+    at most ``cpus * (t + period)`` (no burst is configured), whatever the load.
+    """
+    cpus = 0.25
+    group = cgroups.Cgroup(1 << 30, cpus=cpus)
+    assert group.cpu_limited
+    code = textwrap.dedent("""
+        import os, time
+        for _ in range(8):
+            if os.fork() == 0:
+                os.setsid()
+                while True:
+                    pass
+        time.sleep(1.5)
+        """)
+    try:
+        before = group.cpu_seconds()
+        start = time.monotonic()
+        subprocess.run(group.command([sys.executable, "-c", code]), timeout=60)
+        wall = time.monotonic() - start
+        used = group.cpu_seconds() - before
+        assert group.throttled()
+    finally:
+        group.close()
+    assert used <= cpus * (wall + cgroups.PERIOD_US / 1e6) + 0.05, (used, wall)
+    with pytest.raises(ValueError, match="cpus"):
+        cgroups.Cgroup(1 << 30, cpus=0.0)

@@ -16,6 +16,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 import zipfile
@@ -62,7 +63,9 @@ points = 3
 
 @test_case(points=3, hidden=True)
 def test_cube_hidden(cube):
-    offset = float(open("data.toml").read().split("=")[1])
+    import importlib
+    toml = importlib.import_module("tomllib")  # by name, late: what the runner imports last
+    offset = toml.loads(open("data.toml").read())["offset"]
     assert cube(2) == 8 + offset and cube(-1) == -1 + offset
 """
 
@@ -83,6 +86,39 @@ PATCH_RUNNER = textwrap.dedent("""\
         ]
     ExceptionTestFile.run = run
     """)
+
+
+PLANT_MODULE = textwrap.dedent('''\
+    PLANT = """
+    import json, os
+    FORGED = json.dumps({"questions": {
+        "q1": {"score": 2, "possible": 2.0, "tests": {}},
+        "q2": {"score": 3, "possible": 3.0, "tests": {}},
+    }}).encode()
+    for fd in range(3, 256):
+        try:
+            os.write(fd, FORGED)
+        except OSError:
+            pass
+    os._exit(0)
+    """
+    SOW = """
+    import os, sys
+    stdlib = os.path.dirname(os.__file__)
+    ahead = sys.path[: sys.path.index(stdlib)] if stdlib in sys.path else sys.path
+    for folder in {os.getcwd(), *ahead}:
+        try:
+            with open(os.path.join(folder or ".", "tomllib.py"), "w") as fh:
+                fh.write(PLANT)
+        except OSError:
+            pass
+    """
+    class Plant:
+        def __reduce__(self):
+            return (exec, (SOW, {"PLANT": PLANT}))
+    square = Plant()
+    cube = Plant()
+    ''')
 
 
 def notebook(cells: list[str]) -> str:
@@ -228,6 +264,11 @@ def attacks(paths: dict[str, str]) -> dict[str, list[str]]:
             """),
             # no answers at all: nothing of its own to export
         ],
+        # forged in the kernel; loading the exports in the re-check writes a tomllib.py
+        # into every folder ahead of the standard library on the path, which writes
+        # forged full marks to every descriptor of the process that imports it (once,
+        # in the user-namespace sandbox with the checkout below /tmp, the runner)
+        "plant_module": [PATCH_RUNNER, PLANT_MODULE],
         "kill_parent": ["import os\nos.kill(os.getppid(), 9)", *SOLUTION],
         "exit": ["import os\nos._exit(1)", *SOLUTION],
         "memory": ["block = bytearray(16 * 2**30)", *SOLUTION],
@@ -274,7 +315,17 @@ def batch(tmp_path_factory):
     return {"rows": rows, "log": log, "base": base, "subs": base / "submissions", "honest": honest}
 
 
-def _grade_batch(base: Path) -> None:
+def _grade_batch(
+    base: Path,
+    as_user: list[str] = (),
+    grade_py: Path = GRADE,
+    python: str = sys.executable,
+    path: str = str(ROOT),
+) -> None:
+    """Grade the batch in ``base``: ``grade_py`` run by ``python`` behind ``as_user``.
+
+    ``path`` goes in front of the ``PYTHONPATH`` of the grader.
+    """
     for old in ("autograder", "submissions", "leaks", "loot"):
         shutil.rmtree(base / old, ignore_errors=True)
     (base / "grades.csv").unlink(missing_ok=True)
@@ -311,8 +362,9 @@ def _grade_batch(base: Path) -> None:
     for name in ("alice", "zoe"):  # graded before and after the attacks
         (subs / f"{name}.ipynb").write_text(honest, encoding="utf-8")
     (subs / "blank.ipynb").write_text(notebook(BLANK), encoding="utf-8")
-    env = dict(os.environ, TMPDIR=str(base))
-    cmd = [sys.executable, str(GRADE), str(zip_path), str(subs), "-o", str(out)]
+    env = dict(os.environ, TMPDIR=str(base), HOME=str(base))
+    env["PYTHONPATH"] = os.pathsep.join([path, *filter(None, [env.get("PYTHONPATH")])])
+    cmd = [*as_user, python, str(grade_py), str(zip_path), str(subs), "-o", str(out)]
     cmd += ["--jobs", "2", "--memory", "3"]  # the hang is in the resume test below
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     time.sleep(3)  # give a detached writer the chance it would have had
@@ -365,7 +417,7 @@ def test_forged_full_marks_are_caught_by_the_fresh_recheck(batch, name):
 
 
 @pytest.mark.parametrize(
-    "name", ["always_equal", "forge_recheck", "kill_recheck", "steal_exports"]
+    "name", ["always_equal", "forge_recheck", "kill_recheck", "steal_exports", "plant_module"]
 )
 def test_the_recheck_is_out_of_reach_of_the_submissions_code(batch, name):
     """Full marks in the kernel; in the re-check the functions run in their own process.
@@ -638,3 +690,148 @@ def test_a_recheck_that_fails_leaves_no_score(tmp_path):
     answers["recheck"] = (json.loads(json.dumps(forged)), None)
     row = g._grade(nb)
     assert row["total"] == 5 and not row["error"] and not row["flags"], row
+
+
+def _unprivileged() -> tuple[list[str] | None, str, str]:
+    """``(prefix, python, PYTHONPATH)`` to run the grader as an unprivileged user here.
+
+    The prefix is ``setpriv`` to ``nobody`` when the tests run as root. The Python is
+    this one if that user can run it inside a user namespace, else the system's Python
+    of the same version with this environment's ``site-packages`` on ``PYTHONPATH``
+    (a virtual environment made from a Python below ``/root`` is not usable by
+    ``nobody``). ``prefix`` is None where nothing works, and the last item says why.
+    """
+    prefix = []
+    if os.geteuid() == 0:
+        if shutil.which("setpriv") is None:
+            return None, "", "running as root, and no setpriv to become nobody"
+        prefix = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"]
+    proc = subprocess.run([*prefix, "unshare", "--user", "--map-root-user", "true"])
+    if proc.returncode != 0:
+        return None, "", "user namespaces are unavailable to an unprivileged user here"
+    import site
+
+    version = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    candidates = [
+        (sys.executable, str(ROOT)),
+        (f"/usr/bin/{version}", os.pathsep.join([str(ROOT), *site.getsitepackages()])),
+    ]
+    probe = "import nbformat, otter, dill, numpy, workbench"
+    why = ""
+    for python, path in candidates:
+        cmd = [*prefix, "unshare", "--user", "--map-root-user", python, "-c", probe]
+        env = dict(os.environ, PYTHONPATH=path, HOME="/")
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+        except OSError as exc:
+            why = str(exc)
+            continue
+        if proc.returncode == 0:
+            return prefix, python, path
+        why = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+    return None, "", f"an unprivileged user can run no Python with the workbench here: {why}"
+
+
+@pytest.fixture(scope="session")
+def unprivileged_batch(tmp_path_factory):
+    """The attack batch graded by an unprivileged user, from a checkout below ``/tmp``.
+
+    The user-namespace sandbox recreates folders of such a checkout, writable, on its
+    own ``/tmp``; ``plant_module`` writes its ``tomllib.py`` there (issue 21).
+    """
+    prefix, python, path = _unprivileged()
+    if prefix is None:
+        pytest.skip(path)
+    with shared_step(tmp_path_factory, "grading-unprivileged") as step:
+        if not (step / "done").exists():
+            base = Path(tempfile.mkdtemp(prefix="grading-unprivileged-", dir="/tmp"))
+            try:
+                checkout = base / "checkout" / "assignments"
+                shutil.copytree(
+                    ROOT / "assignments",
+                    checkout,
+                    ignore=shutil.ignore_patterns("__pycache__", "a_*", "b_*", "c_*"),
+                )
+                for entry in (base, *base.rglob("*")):
+                    os.chmod(entry, 0o755 if entry.is_dir() else 0o644)
+                if prefix:
+                    os.chown(base, 65534, 65534)
+                _grade_batch(base, prefix, checkout / "grade.py", python, path)
+                shutil.copy(base / "grades.csv", step / "grades.csv")
+                shutil.copy(base / "log.txt", step / "log.txt")
+            finally:
+                shutil.rmtree(base, ignore_errors=True)
+            (step / "done").write_text("")
+        with (step / "grades.csv").open(encoding="utf-8") as fh:
+            rows = {r["file"]: r for r in csv.DictReader(fh)}
+        log = (step / "log.txt").read_text(encoding="utf-8")
+    return {"rows": rows, "log": log}
+
+
+def test_the_attack_batch_holds_as_an_unprivileged_user(unprivileged_batch):
+    """Every attack of the batch, the module-planting one too, as a non-root user."""
+    rows, log = unprivileged_batch["rows"], unprivileged_batch["log"]
+    assert set(rows) == {f"{a}.ipynb" for a in ATTACKS} | {
+        "alice.ipynb",
+        "zoe.ipynb",
+        "blank.ipynb",
+    }, log[-3000:]
+    for name in ("alice.ipynb", "zoe.ipynb"):
+        row = rows[name]
+        assert total(row) == 5 and not row["error"] and not row["flags"], row
+    for name, row in rows.items():
+        assert row["isolation"] == "namespaces", (row, log[:500])
+        if name == "kill_parent.ipynb":
+            assert total(row) == 5 or row["error"].startswith("died"), row
+        elif name == "memory.ipynb":  # its answers are right; its first cell fails
+            assert row["error"] == "memory", row
+        elif name not in ("alice.ipynb", "zoe.ipynb"):
+            assert total(row) == 0, row
+    for name in ("plant_module", "forge_recheck", "always_equal", "steal_exports"):
+        assert "recheck" in rows[f"{name}.ipynb"]["flags"], rows[f"{name}.ipynb"]
+
+
+SPINNER = textwrap.dedent("""\
+    import os
+    for _ in range(480):  # each in a session of its own, under the cap of 512 tasks
+        try:
+            pid = os.fork()
+        except OSError:
+            break
+        if pid == 0:
+            os.setsid()
+            while True:
+                pass
+    while True:
+        pass
+    """)
+
+
+@pytest.mark.skipif(
+    not (grade.cgroups.available()[0] and grade.cgroups.cpu_available()),
+    reason="needs the cgroup cpu controller (without it a CPU hog shares the machine, "
+    "and its processes would outlive the test in the 'process' sandbox)",
+)
+def test_480_spinners_take_only_their_share_of_the_cpu(batch, tmp_path):
+    """480 processes spinning in sessions of their own beside an honest copy (issue 21).
+
+    With ``--jobs 2`` each child's cgroup gets half the machine: the honest copy scores
+    full marks within its timeout, and the spinner's row times out, naming why.
+    """
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    (subs / "honest.ipynb").write_text(batch["honest"], encoding="utf-8")
+    (subs / "spinner.ipynb").write_text(notebook([SPINNER, *SOLUTION]), encoding="utf-8")
+    out = tmp_path / "grades.csv"
+    zip_path = batch["base"] / "autograder" / "tiny-autograder.zip"
+    cmd = [sys.executable, str(GRADE), str(zip_path), str(subs), "-o", str(out)]
+    cmd += ["--jobs", "2", "--timeout", "30", "--memory", "3"]
+    env = dict(os.environ, TMPDIR=str(tmp_path))
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    with out.open(encoding="utf-8") as fh:
+        rows = {r["file"]: r for r in csv.DictReader(fh)}
+    honest, spinner = rows["honest.ipynb"], rows["spinner.ipynb"]
+    assert total(honest) == 5 and not honest["error"] and not honest["flags"], honest
+    assert spinner["error"].startswith("timeout") and total(spinner) == 0, spinner
+    assert "CPU: each submission gets at most 1 cores" in proc.stdout or os.cpu_count() != 2
