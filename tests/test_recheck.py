@@ -315,3 +315,64 @@ def test_a_host_that_hangs_dies_or_raises_fails_its_call_only(tmp_path):
     finally:
         host.close()
         os.close(secret)
+
+
+LATE_IMPORT_TESTS = """\
+from otter.test_files import test_case
+
+name = "q1"
+points = 2
+
+@test_case(points=1)
+def test_value(root):
+    assert root == 1.5
+
+@test_case(points=1)
+def test_late(root):
+    import importlib
+    colorsys = importlib.import_module("colorsys")  # looked up after the first host ran
+    assert colorsys.rgb_to_hsv(1.0, 0.0, 0.0) == (0.0, 1.0, 1.0)
+"""
+
+
+def test_a_module_planted_on_the_path_is_never_imported(tmp_path):
+    """Loading the exports writes ``colorsys.py`` into a writable folder ahead of the
+    standard library on the runner's path (what a ``PYTHONPATH`` gave it); in the
+    ``process`` mode the runner drops such folders before the first host, so the
+    standard library's module is the one it imports. (The ``namespaces`` mode keeps
+    only read-only mounts, which exist only in its sandbox: ``test_grading.py``'s
+    batch as an unprivileged user covers it.)"""
+    here, planted = tmp_path / "work", tmp_path / "planted"
+    (here / "submission" / "tests").mkdir(parents=True)
+    (here / "submission" / "tests" / "q1.py").write_text(LATE_IMPORT_TESTS, encoding="utf-8")
+    (here / "export").mkdir()
+    planted.mkdir()
+    marker = tmp_path / "planted_module_ran"
+    module = f"open({str(marker)!r}, 'w').close()\nrgb_to_hsv = lambda *a: (0.0, 1.0, 1.0)\n"
+    plant = f"open({str(planted / 'colorsys.py')!r}, 'w').write({module!r})"
+    dump = textwrap.dedent(f"""
+        import dill
+        class Root(float):
+            def __reduce__(self):
+                return (eval, ({plant!r} + " and 1.5",))
+        dill.dump(Root(1.5), open({str(here / "export" / "root.pkl")!r}, "wb"))
+        """)
+    subprocess.run([sys.executable, "-c", dump], check=True)
+    driver = textwrap.dedent(f"""
+        import json, sys
+        from pathlib import Path
+        sys.path.insert(0, {str(ROOT / "assignments")!r})
+        import recheck
+        sys.path[0] = {str(planted)!r}  # writable, ahead of the standard library
+        out = recheck.run({{"timeout": 60, "mode": "process"}}, Path({str(here)!r}))
+        print("RESULT" + json.dumps(out))
+        """)
+    proc = subprocess.run(
+        [sys.executable, "-I", "-c", driver], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (line,) = [x for x in proc.stdout.splitlines() if x.startswith("RESULT")]
+    q1 = json.loads(line[6:])["questions"]["q1"]
+    assert (planted / "colorsys.py").exists(), (q1, proc.stdout[-2000:])  # it ran
+    assert not marker.exists(), "the runner imported the planted module"
+    assert q1["tests"] == {"test_value": True, "test_late": True}, q1
