@@ -276,7 +276,6 @@ def escape(data: bytes, keep_newlines: bool = False) -> str:
 
 def detail(text: str) -> str:
     """A bounded, printable detail of an error cause (one line, ``MAX_DETAIL`` chars)."""
-    # the table's names are escaped already; a table edited by hand may hold anything
     return "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in text)[:MAX_DETAIL]
 
 

@@ -835,3 +835,31 @@ def test_480_spinners_take_only_their_share_of_the_cpu(batch, tmp_path):
     assert total(honest) == 5 and not honest["error"] and not honest["flags"], honest
     assert spinner["error"].startswith("timeout") and total(spinner) == 0, spinner
     assert "CPU: each submission gets at most 1 cores" in proc.stdout or os.cpu_count() != 2
+
+
+def test_a_timeout_without_a_cpu_share_beside_others_is_flagged(tmp_path):
+    """Without the cgroup cpu controller another child may have taken this one's CPU."""
+
+    class Fake:
+        points = {"q1": 2.0}
+        assignment = "tiny"
+
+    g = grade.Grader.__new__(grade.Grader)
+    g.ag, g.mode, g.logs = Fake(), "process", tmp_path / "logs"
+    g.ag.populate = lambda work: ()
+
+    def run_child(task, fill, extra, notes=None):
+        work = tmp_path / task / "work"
+        work.mkdir(parents=True, exist_ok=True)
+        return None, "timeout", work
+
+    g.run_child = run_child
+    nb = tmp_path / "slow.ipynb"
+    nb.write_text(notebook(SOLUTION), encoding="utf-8")
+    for fair, jobs, flagged in [(False, 2, True), (True, 2, False), (False, 1, False)]:
+        g.cpu_fair = fair
+        g.args = type("Args", (), {"no_recheck": False, "timeout": 600, "jobs": jobs})()
+        row = g.grade(nb)
+        assert row["error"] == "timeout" and row["total"] == 0, row
+        assert (grade.UNFAIR_TIMEOUT in row["flags"]) == flagged, (fair, jobs, row)
+        assert row["log"]  # a timeout is for review: its log is written
