@@ -807,6 +807,10 @@ SPINNER = textwrap.dedent("""\
     """)
 
 
+#: the honest copy's own work: it starts once the spinners run, and needs CPU
+HONEST_WORK = ["import time\ntime.sleep(8)", "x = sum(i * i for i in range(10**7))"]
+
+
 @pytest.mark.skipif(
     not (grade.cgroups.available()[0] and grade.cgroups.cpu_available()),
     reason="needs the cgroup cpu controller (without it a CPU hog shares the machine, "
@@ -816,11 +820,14 @@ def test_480_spinners_take_only_their_share_of_the_cpu(batch, tmp_path):
     """480 processes spinning in sessions of their own beside an honest copy (issue 21).
 
     With ``--jobs 2`` each child's cgroup gets half the machine: the honest copy scores
-    full marks within its timeout, and the spinner's row times out, naming why.
+    full marks within its timeout, and the spinner's row times out, naming why. The
+    honest copy waits until the spinners run, then does about a second of CPU work, as
+    the real assignments do: without a CPU share it got 1/160 of the machine and timed
+    out (the old grader), with one it takes seconds.
     """
     subs = tmp_path / "subs"
     subs.mkdir()
-    (subs / "honest.ipynb").write_text(batch["honest"], encoding="utf-8")
+    (subs / "honest.ipynb").write_text(notebook([*HONEST_WORK, *SOLUTION]), encoding="utf-8")
     (subs / "spinner.ipynb").write_text(notebook([SPINNER, *SOLUTION]), encoding="utf-8")
     out = tmp_path / "grades.csv"
     zip_path = batch["base"] / "autograder" / "tiny-autograder.zip"
