@@ -19,7 +19,6 @@ import subprocess
 import sys
 import tracemalloc
 import zipfile
-import zlib
 from pathlib import Path
 
 import pytest
@@ -168,7 +167,6 @@ def test_zips_are_checked_before_extraction_and_their_faults_are_the_submissions
         (tmp_path / name).write_bytes(data)
         with pytest.raises(grade.Unreadable, match=message):
             grade.submission_notebook(tmp_path / name)
-    assert zlib  # (the corrupt stream raises zlib.error inside zipfile, caught as ours)
 
 
 def test_deeply_nested_json_is_the_submissions_fault():
@@ -183,7 +181,7 @@ def test_odd_names_are_stored_escaped_and_one_to_one(tmp_path):
     assert len(set(safe)) == len(safe)
     for text in safe:
         assert text.isprintable() and "\n" not in text
-        assert text[0] not in "=+-@" or False, text
+        assert text[0] not in "=+-@", text
     assert grade.safe_name(os.fsdecode(b"m\xfcller.ipynb")) == "m\\xfcller.ipynb"
     assert grade.safe_name("=1+1") == "'=1+1" and grade.safe_name("'=1") == "''=1"
     assert grade.safe_name("a\\xfc") == "a\\\\xfc"  # a real backslash never looks like an escape
