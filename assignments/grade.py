@@ -24,10 +24,19 @@ two results, and any difference, and any source that touches the grader's intern
 flagged (``flags`` column, and a list for review at the end).
 
 A hang, a crash, a kill or a garbage result becomes that submission's row, with the
-cause in the ``error`` column (``timeout``, ``memory``, ``died``, ``tampered``; with
-``recheck`` before it when the re-check failed, which leaves no score confirmed); the
-batch goes on. The table is rewritten atomically after every row, and a grader that was
-stopped resumes from it: rows already in the table are not graded again.
+cause in the ``error`` column, in the grader's words only (``CAUSES``: ``timeout``,
+``memory``, ``died``, ``tampered``, ``unreadable (...)``, ...; with ``recheck`` before
+it when the re-check failed, which leaves no score confirmed); what the children said
+goes to the row's log (``<table>.logs/``, at most ``MAX_LOG`` bytes, escaped). The
+batch goes on. Only regular files are read (``O_NOFOLLOW``), within ``MAX_FILE``; a
+zip's directory is checked before it is read. File names are stored and printed
+escaped (``safe_name``). The table is rewritten atomically after every row, and a
+grader that was stopped resumes from it: rows already in the table are not graded
+again.
+
+Where the cgroup ``cpu`` controller is available, each child gets at most the
+machine's cores over ``--jobs`` of CPU, all its processes together (``cgroups.py``);
+elsewhere a ``timeout`` beside other submissions is flagged for review.
 """
 
 from __future__ import annotations

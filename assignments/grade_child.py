@@ -13,10 +13,10 @@ then does one of
     and, in a cell appended to the notebook, export the variables the tests take as
     arguments (one ``dill`` file each) for the re-check;
 ``recheck``
-    in a fresh interpreter that never runs the notebook, run pristine copies of the
-    tests against those exported variables (:mod:`recheck`: the variables are loaded,
-    and the submission's functions called, in a separate process that hands back data
-    only).
+    in a fresh interpreter in isolated mode (``python -I``) that never runs the
+    notebook, run pristine copies of the tests against those exported variables
+    (:mod:`recheck`: the variables are loaded, and the submission's functions called,
+    in a separate process that hands back data only).
 
 The result is one JSON object written to the pipe, which no process the submission
 starts inherits. The grader validates it and never unpickles anything.
