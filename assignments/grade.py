@@ -762,7 +762,8 @@ def main(argv: list[str] | None = None) -> int:
         limits = grader.cgroups_reason if grader.cgroups else f"none ({grader.cgroups_reason})"
         print(f"limits in all per submission: {limits}", flush=True)
         if grader.cpu_fair:
-            print(f"CPU: each submission gets at most {grader.cpu_share:.2g} cores", flush=True)
+            share = f"{grader.cpu_share:.2g} core" + ("" if grader.cpu_share == 1 else "s")
+            print(f"CPU: each submission gets at most {share} of the machine's", flush=True)
         elif args.jobs > 1:
             print(
                 "WARNING: no CPU share per submission here; a timeout beside others is "
@@ -775,6 +776,13 @@ def main(argv: list[str] | None = None) -> int:
                 "the network (each row says so in its isolation column)",
                 flush=True,
             )
+            writable = sorted(p for p in grader.readonly if os.access(p, os.W_OK))
+            if writable:
+                print(
+                    f"WARNING: your user can write {writable[0]}: so can a submission, "
+                    "and the re-check imports from it",
+                    flush=True,
+                )
         started = time.monotonic()
         pool = concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs)
         try:

@@ -841,7 +841,8 @@ def test_480_spinners_take_only_their_share_of_the_cpu(batch, tmp_path):
     honest, spinner = rows["honest.ipynb"], rows["spinner.ipynb"]
     assert total(honest) == 5 and not honest["error"] and not honest["flags"], honest
     assert spinner["error"].startswith("timeout") and total(spinner) == 0, spinner
-    assert "CPU: each submission gets at most 1 cores" in proc.stdout or os.cpu_count() != 2
+    cores = len(os.sched_getaffinity(0))
+    assert f"CPU: each submission gets at most {cores / 2:.2g} core" in proc.stdout
 
 
 def test_a_timeout_without_a_cpu_share_beside_others_is_flagged(tmp_path):
