@@ -49,7 +49,8 @@ def test_names_are_grouped_by_the_part_of_the_package_that_defines_them():
         for e in entries:
             module = getattr(resolve(e.name), "__module__", group)
             assert module == group or module.startswith(group + "."), (e.name, module)
-    assert groups["workbench.dmoc"][0].name == "workbench.build_dmoc"
+    dmoc = {e.name for e in groups["workbench.dmoc"]}  # the subpackage, whatever module
+    assert {"workbench.Arm", "workbench.build_dmoc", "workbench.DMOCProblem"} <= dmoc
     assert next(iter(groups)) == "workbench.dmoc", "the package docstring's order"
 
 
