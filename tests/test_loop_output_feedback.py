@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
-from test_observer import riccati_by_iteration  # tests/ is on sys.path under pytest
+from test_loop_observer import riccati_by_iteration  # tests/ is on sys.path under pytest
 
 import workbench as wb
 from workbench.loop.output_feedback import DisturbedModalPlant, innovations, spillover_study

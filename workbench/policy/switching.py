@@ -127,7 +127,7 @@ def transfer_table(scenario: Scenario) -> TransferTable:
 
 
 class SwitchingPolicy:
-    """The actuator activation policy as a schedule for :func:`~workbench.loop.run.closed_loop`.
+    r"""The actuator activation policy as a schedule for :func:`~workbench.loop.run.closed_loop`.
 
     Call it with ``(step, modal_state, previous_input)``; it returns the actuator path over the MPC
     horizon and records its :class:`Decision` objects in :attr:`decisions`. After a
@@ -136,13 +136,13 @@ class SwitchingPolicy:
 
     With ``prune`` (the default) a decision skips the candidates that provably cannot
     win. Every term of a score is nonnegative (the MPC's cost is a sum of squares plus a
-    nonnegative slack penalty; an infeasible candidate scores :math:`+\\infty`), so a
+    nonnegative slack penalty; an infeasible candidate scores :math:`+\infty`), so a
     move :math:`p_j \to p_i` scores at least :math:`w J_{dmoc}(p_j \to p_i)`, and the
     arm moves only if a move scores strictly less than staying. So when
 
     .. math::
 
-        J_{mmpc}(p_j) + w J_{dmoc}(p_j \to p_j) \\le w \\min_{i \ne j} J_{dmoc}(p_j \to p_i),
+        J_{mmpc}(p_j) + w J_{dmoc}(p_j \to p_j) \le w \min_{i \ne j} J_{dmoc}(p_j \to p_i),
 
     the decision is "stay" whatever the moves' MPC costs are, and they are not solved;
     the :class:`Decision` then records the staying candidate only. Choices, plans and

@@ -185,7 +185,7 @@ def reference_scenarios(scenario: Scenario) -> dict[str, Scenario]:
 
 
 def summarize(hist: History, scenario: Scenario) -> dict:
-    """Closed-loop cost, max |u|, worst constraint violation, final ‖x‖ and the moves."""
+    """Closed-loop cost, max :math:`|u|`, worst constraint violation, final ‖x‖ and the moves."""
     moves = [
         {"time": d.time, "from": d.current, "to": d.choice} for d in hist.decisions if d.moves
     ]
