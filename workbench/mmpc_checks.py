@@ -56,6 +56,43 @@ def positions(mpc, positions) -> tuple[np.ndarray, bytes]:
     return arr, key
 
 
+def plan_violation(mpc, x0, q, u_prev: float, u, x, slack, s: float) -> float:
+    r"""Largest violation of the constraints of (26), (29a)–(29f) by a plan, relative to
+    the scale :math:`s` of the problem (:func:`~workbench.mmpc_problem.problem_scale`).
+
+    The equalities (:math:`x_0 = x(\iota)`, the dynamics (29a)–(29b), (29f)) are measured
+    against :math:`\max(s, \|x\|_\infty)`; each bound (29c), (26), (29d)–(29e) against
+    :math:`s + |\text{bound}|`. Non-finite numbers give ``inf``.
+    """
+    model = mpc.model
+    if not (np.isfinite(u).all() and np.isfinite(x).all() and np.isfinite(slack).all()):
+        return np.inf
+    size = max(s, float(np.abs(x).max()))
+    residual = x[:, 1:] - model.A[:, None] * x[:, :-1] - model.B(q) * u
+    worst = max(float(np.abs(x[:, 0] - x0).max()), float(np.abs(residual).max()))
+    if model.n_unstable:
+        worst = max(worst, float(np.abs(x[model.slow, -1]).max()))
+    worst /= size
+
+    def over(values, bound):  # values above ``bound``, relative to s + |bound|
+        if not np.isfinite(bound):  # an open side
+            return 0.0
+        return max(0.0, float(np.max(values - bound)) / (s + abs(bound)))
+
+    if mpc.u_bounds is not None:
+        u_min, u_max = mpc.u_bounds
+        worst = max(worst, over(u, u_max), over(-u, -u_min))
+    if mpc.du_max is not None:
+        du = np.diff(u, prepend=u_prev, append=0.0)
+        worst = max(worst, over(np.abs(du), mpc.du_max))
+    if mpc.x_bounds is not None:
+        x_min, x_max = mpc.x_bounds
+        point = mpc._S @ x[:, 1:]
+        eps = slack if mpc.soft else 0.0
+        worst = max(worst, over(point - eps, x_max), over(-point - eps, -x_min))
+    return worst
+
+
 def hint(mpc, q: np.ndarray, status: str, note: str = "") -> str:
     """What to change when the solve failed, for :meth:`MMPCSolution.raise_for_status`."""
     if status not in INFEASIBLE_STATUSES:

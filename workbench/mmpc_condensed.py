@@ -158,8 +158,11 @@ class CondensedData:
         bu = np.concatenate(hi) if hi else np.zeros(0)
         return f, bl, bu, const
 
-    def affine_vectors(self, x0: np.ndarray, u_prev: float, bounds: dict):
-        r""":meth:`vectors` through their affine maps in :math:`y = (x_0, u_{prev})`.
+    def affine_vectors(self, x0: np.ndarray, u_prev: float, bounds: dict, scale: float = 1.0):
+        r""":meth:`vectors` through their affine maps in :math:`y = (x_0, u_{prev})`, in
+        units of ``scale`` :math:`s`: the vectors of the QP in :math:`\hat z = z / s`,
+        ``f / s``, ``b_l / s``, ``b_u / s`` and ``const / s**2`` (the QP's objective over
+        :math:`s^2`; exact when :math:`s` is a power of two).
 
         ``f``, ``b_l`` and ``b_u`` are affine in :math:`y` and ``const`` is a quadratic
         form :math:`y^T C y`, so the maps are taken once per path and bounds (from
@@ -177,12 +180,13 @@ class CondensedData:
             maps = self.__dict__["_affine"] = (key, *self._affine_maps(bounds))
         _, base, J, C, (nz, m), y, v = maps
         n = y.size - 1
-        y[:n] = x0
-        y[n] = u_prev
+        inverse = 1.0 / scale
+        np.multiply(x0, inverse, out=y[:n])
+        y[n] = u_prev * inverse
         np.matmul(J, y, out=v)
         const = float(y @ C @ y)
         finite = bool(np.isfinite(v).all()) and math.isfinite(const)
-        v += base
+        v += base if scale == 1.0 else base * inverse
         return v[:nz], v[nz : nz + m], v[nz + m :], const, finite
 
     def _affine_maps(self, bounds: dict):
@@ -210,6 +214,27 @@ class CondensedData:
         C[:n, :n] += self.pred.P0
         y, v = np.zeros(n + 1), np.zeros(base.size)  # the buffers of affine_vectors
         return base, J, C, (self.nz, bl0.size), y, v
+
+    def plan_cost(self, x0: np.ndarray, c: np.ndarray, slack, u: np.ndarray, u_prev: float):
+        r"""The cost (26) of the plan :math:`u = U_x x_0 + T c` with slacks ``slack``,
+        recomputed from the plan as a sum of nonnegative terms (no cancellation):
+
+        .. math::
+
+            x_0^T P_0 x_0 + \sum_i r_i c_i^2 + R_0 \|u\|^2 + P \|D u - d\|^2
+            + \sum_i \big(\rho\,\epsilon_i + \sigma \epsilon_i^2\big).
+        """
+        w = self.weights
+        cost = float(x0 @ self.pred.P0 @ x0) + float(self.pred.r @ (c * c))
+        if self.R0 > 0:
+            cost += self.R0 * float(u @ u)
+        if self.P_du > 0:
+            du = np.diff(u, prepend=u_prev, append=0.0)
+            cost += self.P_du * float(du @ du)
+        if self.soft:
+            cost += w["slack_weight"] * float(slack.sum())
+            cost += w["slack_quadratic_weight"] * float(slack @ slack)
+        return cost
 
     def qp(self, x0: np.ndarray, u_prev: float, bounds: dict) -> CondensedQP:
         """The same QP in ``qpsolvers`` form (one-sided rows ``G z <= h``, ``A z = b``)."""

@@ -15,17 +15,25 @@ is accepted only if it satisfies the KKT conditions of
     \min_z \tfrac12 z^T H z + f^T z \quad\text{s.t.}\quad
     l \le \begin{bmatrix} I \\ A \end{bmatrix} z \le u
 
-to the scaled tolerances of :data:`KKT_TOLERANCES`:
+to the tolerances of :data:`KKT_TOLERANCES`, each relative to the problem's own scale
+and with no absolute floor (a floor such as :math:`1 + |J|` makes a check vacuous for a
+small state: at :math:`|x_0| = 10^{-8}` every residual is below it):
 
 * stationarity
-  :math:`\|H z + f + [I; A]^T \lambda\|_\infty \le \tau_s (1 + \max(\|Hz\|_\infty,
-  \|f\|_\infty, \|[I;A]^T\lambda\|_\infty))`;
-* primal feasibility: every row within :math:`\tau_p (1 + |\text{bound}|)` of its bounds;
+  :math:`\|H z + f + [I; A]^T \lambda\|_\infty \le \tau_s \max(\|Hz\|_\infty,
+  \|f\|_\infty, \|[I;A]^T\lambda\|_\infty)`, relative to the terms it sums;
+* primal feasibility: every row within :math:`\tau_p (s + |\text{bound}|)` of its
+  bounds, with :math:`s` the scale of the state (``scale``);
 * dual feasibility and complementarity together, as the duality gap
   :math:`\sum_i \lambda_i^+ (u_i - a_i^T z) + \lambda_i^- (a_i^T z - l_i) \le
-  \tau_c (1 + |J(z)|)` (a multiplier on an infinite bound makes it infinite). For a
+  \tau_c |J(z)|` (a multiplier on an infinite bound makes it infinite). For a
   primal-feasible point with exact stationarity this sum is the gap between the primal
-  and the dual objective, so it bounds :math:`J(z) - J^\star`.
+  and the dual objective, so it bounds :math:`J(z) - J^\star` relative to the cost.
+
+The fast path hands DAQP the QP in units of the state's scale, a power of two :math:`s`
+(:func:`workbench.mmpc_problem.problem_scale`: :math:`z = s\hat z`, :math:`f/s`, bounds
+:math:`/s`, cost :math:`/s^2`), so that DAQP's own absolute tolerances are relative to
+the state too, and certifies that QP with ``scale = 1``.
 
 Otherwise (and whenever DAQP reports anything but optimal or infeasible) the caller falls
 back to a certified solve; see :meth:`workbench.mmpc.MMPCProblem.solve`.
@@ -38,9 +46,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Scaled tolerances of the KKT check (see the module docstring): stationarity, primal
-#: feasibility, and the duality gap relative to :math:`1 + |J|`.
-KKT_TOLERANCES = {"stationarity": 1e-9, "primal": 1e-9, "gap": 1e-9}
+#: Relative tolerances of the KKT check (see the module docstring): stationarity, primal
+#: feasibility relative to the scale of the state and the bounds, and the duality gap
+#: relative to :math:`|J|`.
+KKT_TOLERANCES = {"stationarity": 1e-9, "primal": 1e-6, "gap": 1e-9}
 #: DAQP settings of the fast path: a primal tolerance well below the check's.
 DAQP_SETTINGS = {"primal_tol": 1e-10}
 #: DAQP exit flags (DAQP's ``DAQP_EXIT_*``) and what the fast path does with them.
@@ -77,7 +86,9 @@ class Certificate:
         )  # fmt: skip
 
 
-def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None, ATlam=None) -> Certificate:
+def certify(
+    H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None, ATlam=None, scale: float = 1.0
+) -> Certificate:
     r"""KKT residuals of ``z``, ``lam`` for the QP with simple bounds on every variable.
 
     ``lo``, ``hi`` hold the variable bounds first, then the bounds of the rows of ``A``;
@@ -85,7 +96,8 @@ def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None, ATlam=None) -> Ce
     (:math:`[z;\ Az]`) and ``ATlam`` (:math:`A^T \lambda_A`) may be passed if already
     computed (the fast path gets them from the structured products of
     :class:`~workbench.mmpc_condensed.CondensedData`); ``H`` and ``A`` are then not
-    used. Every residual is one vector operation: no loop over rows.
+    used. ``scale`` is the scale :math:`s > 0` of the state in the units of ``z``.
+    Every residual is one vector operation: no loop over rows.
     """
     nz = z.size
     if not math.isfinite(cost):
@@ -99,8 +111,9 @@ def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None, ATlam=None) -> Ce
     else:
         terms[2] = ATlam
     terms[2] += lam[:nz]  # [I; A]^T λ
-    scale = 1.0 + np.abs(terms).max()
-    stationarity = float(np.abs(terms.sum(axis=0)).max() / scale)  # NaN unless z, λ finite
+    size = float(np.abs(terms).max())  # NaN unless z, λ finite
+    residual = float(np.abs(terms.sum(axis=0)).max())
+    stationarity = _ratio(residual, size)
     # Both sides at once: row 0 of `bound` holds the lower bounds, row 1 the upper ones.
     # An infinite bound becomes _BIG: never violated, and a multiplier on it makes the gap
     # astronomically large (dual infeasible) instead of NaN.
@@ -108,11 +121,18 @@ def certify(H, f, A, lo, hi, z, lam, cost, Hz=None, rows=None, ATlam=None) -> Ce
     np.maximum(bound, -_BIG, out=bound)
     np.minimum(bound, _BIG, out=bound)
     margin = _SIDES * (rows - bound)  # (a^T z - l, u - a^T z), both >= 0 when feasible
-    primal = max(0.0, -float((margin / (1.0 + np.abs(bound))).min()))
+    primal = max(0.0, -float((margin / (scale + np.abs(bound))).min()))
     # λ⁻ = max(-λ, 0) pairs with the lower bound, λ⁺ = max(λ, 0) with the upper one
     multiplier = np.maximum(-_SIDES * lam, 0.0)
-    gap = float(np.vdot(multiplier, np.abs(margin))) / (1.0 + abs(cost))
+    gap = _ratio(float(np.vdot(multiplier, np.abs(margin))), abs(cost))
     return Certificate(*(r if math.isfinite(r) else np.inf for r in (stationarity, primal, gap)))
+
+
+def _ratio(residual: float, size: float) -> float:
+    """``residual / size``, 0 for an exact zero residual (also at ``size = 0``)."""
+    if residual == 0.0:
+        return 0.0
+    return residual / size if size > 0.0 else math.inf
 
 
 #: The signs of the two sides of a row: +1 for the lower bound, -1 for the upper one.
@@ -132,6 +152,12 @@ class DaqpPath:
         self.sense[nz:][data.equality] = 5  # DAQP's equality constraint
         self.lo = np.concatenate([data.lb, np.zeros(m)])  # bounds, variables first
         self.hi = np.concatenate([data.ub, np.zeros(m)])
+        # A row that is exactly zero (e.g. (29f) of a mode whose input vector is 0 at every
+        # step: the actuator on its node) cannot be changed by the plan. DAQP gets it as a
+        # free row, and the KKT check measures its violation like any other row's.
+        zero = np.concatenate([np.zeros(nz, dtype=bool), ~data.A.any(axis=1)])
+        self.zero_rows = np.flatnonzero(zero)
+        self.sense[self.zero_rows] = 0
 
     def solve(self, f, bl, bu):
         """Solve with the linear term ``f`` and row bounds ``bl``, ``bu``.
@@ -145,6 +171,9 @@ class DaqpPath:
         d = self.data
         lo, hi = self.lo, self.hi
         lo[d.nz :], hi[d.nz :] = bl, bu
+        if self.zero_rows.size:  # DAQP gets them free; the check gets the true bounds
+            lo, hi = lo.copy(), hi.copy()
+            lo[self.zero_rows], hi[self.zero_rows] = -np.inf, np.inf
         if self.model is None:
             self.model = daqp.Model()
             self.model.settings = self.settings
@@ -158,6 +187,7 @@ class DaqpPath:
         z, _, flag, info = self.model.solve()
         if flag < 0:
             self.model = None  # the working set is not reliable: set up afresh next time
+        lo, hi = self.lo, self.hi
         return (
             np.array(z, dtype=float),
             np.array(info["lam"], dtype=float),

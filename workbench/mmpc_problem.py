@@ -15,6 +15,17 @@ with Clarabel at tight tolerances (:data:`CERTIFIER_OPTS`), whose optimality or
 infeasibility certificate decides; the solution then has ``fallback=True`` and
 :attr:`MMPCProblem.fallbacks` counts it. A user's own iteration limit (``"user_limit"``)
 is reported as it is.
+
+**Every check is relative to the problem's own scale.** Each solve works in units of the
+state's scale :math:`s` (:func:`problem_scale`, a power of two, so that scaling is
+exact): with every bound and the slack weight divided by :math:`s` the problem is
+homogeneous, :math:`(x, u, \epsilon) = s(\hat x, \hat u, \hat\epsilon)` and
+:math:`J = s^2 \hat J`, so each solver's own tolerances, absolute or not, act relative
+to the state. The readable problem is unchanged: only its parameter values are scaled
+for the solve, and afterwards its parameters, variables and multipliers are set back to
+the problem's own units. A plan is then returned as ``"optimal"`` only if it meets every
+constraint to :data:`PLAN_TOLERANCE` relative to the scale, and its ``cost`` is always
+recomputed from the plan, never taken from a solver.
 """
 
 from __future__ import annotations
@@ -42,16 +53,19 @@ CANON_BACKEND = getattr(cp.settings, "COO_CANON_BACKEND", None)
 #: Extra arguments of ``Problem.solve`` per solver. PROXQP: CVXPY 1.9's warm re-solve
 #: calls proxsuite's ``update()`` with arguments proxsuite 0.8 rejects, so start cold.
 _SOLVE_KW = {"PROXQP": {"warm_start": False}}
-#: Clarabel's tolerances in the certified solve.
+#: Clarabel's tolerances in the certified solve (in units of the scale, see above).
 CERTIFIER_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 #: Memory the condensed data of recent actuator paths may take (see ``_path``).
 CACHE_BUDGET_BYTES = 256 * 2**20
 #: At most this many actuator paths are cached.
 CACHE_SIZE = 64
-#: Statuses after which the certified solve decides (see the module docstring).
-#: How close (relative, absolute) a condensed answer through CVXPY must come to the
+#: How close, relative to the cost, a condensed answer through CVXPY must come to the
 #: KKT-certified optimum to be kept (:meth:`MMPCProblem._checked`).
-CVXPY_COST_TOLERANCE = (1e-7, 1e-12)
+CVXPY_COST_TOLERANCE = 1e-7
+#: Largest violation of a constraint, relative to the scale of the state and of its
+#: bound, of a plan returned as optimal by a CVXPY solver (:meth:`MMPCProblem._plan_check`).
+PLAN_TOLERANCE = 1e-6
+#: Statuses after which the certified solve decides (see the module docstring).
 UNCERTIFIED = (cp.SOLVER_ERROR, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED)
 
 
@@ -216,21 +230,29 @@ class MMPCProblem:
         )
 
     def _solve_cvxpy(self, x0, q, key, u_prev) -> _Result:
-        """Set the parameters and solve ``self.problem`` through CVXPY."""
-        p = self.parameters
-        p["u_prev"].value = u_prev
+        """Set the parameters and solve ``self.problem`` through CVXPY, in scaled units.
+
+        The parameters get the values of the problem in units of :func:`problem_scale`
+        (and, for the sparse problem, with the weights over :func:`weight_scale`); after
+        the solve the parameters, variables and multipliers are put back in the
+        problem's own units, the plan is checked (:meth:`_plan_check`) and its cost
+        recomputed.
+        """
+        s = self._scale(x0, u_prev)
+        w = weight_scale(self.Q, self.R, self.du_weight) if self.formulation == "sparse" else 1.0
         if self.formulation == "sparse":
-            p["x0"].value = x0
             Bd = self.model.B(q)
             for b, Bk in zip(self.block_slices, self.B_blocks, strict=True):
                 Bk.value = Bd[:, b]
-        else:
+        self._set_parameters(x0, u_prev, s, w)
+        if self.formulation == "condensed":
             data = self._path(q, key)["data"]
-            values = data.cvxpy_values(x0, u_prev)
+            values = data.cvxpy_values(x0 / s, u_prev / s)
             if not all_finite(*values.values()):
+                self._set_parameters(x0, u_prev, 1.0, 1.0)
                 return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
             for name, value in values.items():
-                p[name].value = value
+                self.parameters[name].value = value
         self._error = ""
         try:
             self.problem.solve(
@@ -242,6 +264,7 @@ class MMPCProblem:
             status = str(self.problem.status)
         except Exception as err:  # a solver or its interface failed: report, don't crash
             status, self._error = cp.SOLVER_ERROR, f"{type(err).__name__}: {err}"
+        self._unscale(x0, u_prev, s, w, values if self.formulation == "condensed" else None)
         stats = self.problem.solver_stats
         t = getattr(stats, "solve_time", None) if stats is not None else None
         solver_time = float(t) if t is not None else math.nan
@@ -255,8 +278,87 @@ class MMPCProblem:
             x = np.array(self.variables["x"].value, dtype=float)
         else:
             c = np.array(self.variables["c"].value, dtype=float)
-            u, x = values["t"] + data.pred.T @ c, data.pred.predict(x0, c)
-        return _Result(status, u, x, slack, float(self.problem.value), solver_time)
+            u = data.pred.Ux @ x0 + data.pred.T @ c
+            x = data.pred.predict(x0, c)
+        return self._plan_check(
+            _Result(status, u, x, slack, self._plan_cost(u, x, slack, u_prev), solver_time),
+            x0, q, u_prev, s,
+        )  # fmt: skip
+
+    def _set_parameters(self, x0, u_prev, s: float, w: float) -> None:
+        """The parameter values of the problem in units of ``s`` (state) and ``w``
+        (weights, sparse only); ``s = w = 1`` sets the problem's own values."""
+        p = self.parameters
+        p["u_prev"].value = u_prev / s
+        if self.formulation == "sparse":
+            p["x0"].value = x0 / s
+            for name in ("Q", "R", "du_weight"):
+                p[name].value = getattr(self, name) / w
+            if "slack_quadratic_weight" in p:
+                p["slack_quadratic_weight"].value = self.slack_quadratic_weight / w
+        if "slack_weight" in p:  # ρ ε: ε scales with s and the cost with s² w
+            p["slack_weight"].value = self.slack_weight / (s * w)
+        for name, pair in (("u", self.u_bounds), ("x", self.x_bounds)):
+            for side, value in zip(("min", "max"), pair or (), strict=False):
+                if f"{name}_{side}" in p:
+                    p[f"{name}_{side}"].value = value / s
+        if "du_max" in p:
+            p["du_max"].value = self.du_max / s
+
+    def _unscale(self, x0, u_prev, s: float, w: float, values) -> None:
+        """After a scaled solve: the parameters, variables, multipliers and value of
+        ``self.problem`` back in the problem's own units (exact: s, w are powers of two).
+
+        A multiplier scales with :math:`s w`: the Lagrangian of the scaled problem is
+        that of the problem over :math:`s^2 w`, and its constraints are over :math:`s`.
+        """
+        if s == 1.0 and w == 1.0:
+            return
+        self._set_parameters(x0, u_prev, 1.0, 1.0)
+        if values is not None:  # condensed: the parameters linear in (x0, u_prev)
+            for name in ("g", "t", "h", "e"):
+                if name in values:
+                    self.parameters[name].value = values[name] * s
+        for v in self.problem.variables():
+            if v.value is not None:
+                v.value = v.value * s
+        for constraint in self.problem.constraints:
+            for dual in constraint.dual_variables:
+                if dual.value is not None:
+                    dual.value = dual.value * (s * w)
+        if self.problem.value is not None and math.isfinite(self.problem.value):
+            # CVXPY keeps the optimal value in `_value` and has no setter for it
+            self.problem._value = self.problem.value * (s * s * w)
+
+    def _plan_cost(self, u, x, slack, u_prev) -> float:
+        r"""The cost (26) of the plan ``u`` with states ``x``, recomputed from the plan
+        as a sum of nonnegative terms, as :func:`~workbench.mmpc_sparse.sparse_problem`
+        writes it."""
+        N = self.horizon
+        xc = x[self.cost_rows, :N]
+        stage = float(np.sum(xc * xc)) + float(self.terminal @ (x[:, N] * x[:, N]))
+        du = np.diff(u, prepend=u_prev, append=0.0)
+        cost = self.Q * stage + self.R * float(u @ u) + self.du_weight * float(du @ du)
+        if self.soft and self.x_bounds is not None:
+            cost += self.slack_weight * float(slack.sum())
+            cost += self.slack_quadratic_weight * float(slack @ slack)
+        return cost
+
+    def _plan_check(self, r: _Result, x0, q, u_prev, s: float) -> _Result:
+        r"""``r`` if its plan meets every constraint to :data:`PLAN_TOLERANCE` relative to
+        the scale, else a solver error (then the certified solve decides).
+
+        The equalities (the measured state, (29a)–(29b), (29f)) are measured against
+        :math:`\max(s, \|x\|_\infty)`, each bound against :math:`s + |\text{bound}|`.
+        """
+        violation = checks.plan_violation(self, x0, q, u_prev, r.u, r.x, r.slack, s)
+        if violation <= PLAN_TOLERANCE:
+            return r
+        return _Result(
+            cp.SOLVER_ERROR, solver_time=r.solver_time,
+            note=f"{self.solver} returned a plan that violates its constraints by "
+            f"{violation:.1e} relative to the problem's scale",
+        )  # fmt: skip
 
     def _solve_fast(self, x0, q, key, u_prev) -> _Result:
         r"""The dense QP straight to DAQP, accepted only with a KKT certificate.
@@ -273,7 +375,9 @@ class MMPCProblem:
     def _fast_plan(self, x0, q, key, u_prev) -> _Result:
         entry = self._path(q, key)
         data = entry["data"]
-        f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds())
+        s = self._scale(x0, u_prev)
+        # the QP in units of s: ẑ = z / s, f / s, bounds / s, const / s² (see mmpc_fast)
+        f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds(), s)
         if not finite:
             return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
         if entry.get("daqp") is None:
@@ -285,16 +389,17 @@ class MMPCProblem:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
         nz, N = data.nz, self.horizon
         Hz, Az, Tc = data.products(z)  # a non-finite number fails the check
-        cost = float(0.5 * (z @ Hz) + f @ z + const)
         rows = np.concatenate([z, Az])
         ATlam = data.transposed_product(lam[nz:])
-        if not certify(data.H, f, data.A, lo, hi, z, lam, cost, Hz, rows, ATlam).ok:
-            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
-        c = z[:N]
-        slack = np.maximum(z[N:], 0.0) if data.soft else np.zeros(N)
+        c = z[:N] * s
+        slack = np.maximum(z[N:], 0.0) * s if data.soft else np.zeros(N)
         pred = data.pred
         u = pred.Ux @ x0
-        u += Tc
+        u += Tc * s
+        cost = data.plan_cost(x0, c, slack, u, u_prev)  # from the plan, no cancellation
+        scaled_cost = cost / (s * s)
+        if not certify(data.H, f, data.A, lo, hi, z, lam, scaled_cost, Hz, rows, ATlam).ok:
+            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
         # x = [Φ Γ](x0, c) from the kept state map: |x_k| <= state_gain max(|x0|, |c|)
         # and |S x_k| <= ‖S‖_1 max|x_k|, so far from overflow the states are finite and
         # are computed only if asked for (step by step, without the map: computed now)
@@ -312,14 +417,15 @@ class MMPCProblem:
 
         CVXPY hands back no multipliers in the QP's own form, so the check is against
         the optimum :math:`J^\star` that the fast path certifies by its KKT check: the
-        answer's cost must lie within :data:`CVXPY_COST_TOLERANCE` of it, on either
-        side (a cost below :math:`J^\star` means an infeasible point). Otherwise the
-        status is a solver error and the certified solve decides.
+        answer's cost, recomputed from its plan, must lie within
+        :data:`CVXPY_COST_TOLERANCE` of it relative to the cost, on either side (a cost
+        below :math:`J^\star` means an infeasible point); its constraints were checked
+        relative to the scale already (:meth:`_plan_check`). Otherwise the status is a
+        solver error and the certified solve decides.
         """
         best = self._solve_fast(x0, q, key, u_prev)
-        rel, floor = CVXPY_COST_TOLERANCE
         if best.status == cp.OPTIMAL and abs(result.cost - best.cost) <= (
-            rel * abs(best.cost) + floor
+            CVXPY_COST_TOLERANCE * max(abs(best.cost), abs(result.cost))
         ):
             return result
         return _Result(
@@ -342,7 +448,8 @@ class MMPCProblem:
     def _certifier(self) -> MMPCProblem | None:
         """The sparse problem with Clarabel at tight tolerances (None if that is this one)."""
         if self.formulation == "sparse" and self.solver == "CLARABEL":
-            return None
+            if self.solver_opts == CERTIFIER_OPTS:
+                return None
         from .mmpc import build_mmpc
 
         args = {k: getattr(self, k) for k in _WEIGHTS + ("u_bounds", "x_bounds", "du_max")}
@@ -449,6 +556,12 @@ class MMPCProblem:
             self._paths.move_to_end(key)  # most recent last
         return entry
 
+    def _scale(self, x0, u_prev: float) -> float:
+        """:func:`problem_scale` of this solve (``u_prev`` counts only where it enters
+        (26): with a Δu weight or limit)."""
+        du_terms = self.du_weight > 0 or self.du_max is not None
+        return problem_scale(x0, u_prev if du_terms else 0.0, self.u_bounds, self.x_bounds)
+
     @cached_property
     def _S(self) -> np.ndarray:
         return self.model.point_functional(self.constraint_point)
@@ -469,6 +582,40 @@ class MMPCProblem:
 
     def _hint(self, q: np.ndarray, status: str, note: str = "") -> str:
         return checks.hint(self, q, status, note)
+
+
+def problem_scale(x0, u_prev: float, u_bounds, x_bounds) -> float:
+    r"""The scale :math:`s` of one solve: the power of two nearest above
+
+    .. math::
+
+        \max\big(\|x_0\|_\infty,\ |u_{prev}|,\ \text{the distance of 0 from the
+        bounds}\big),
+
+    or 1 when that is 0. In units of :math:`s` the state is at most 1, and a bound that
+    excludes a zero plan is at most 1 too. A power of two, so that dividing by it and
+    multiplying back is exact.
+    """
+    size = max(float(np.abs(x0).max()), abs(float(u_prev)))
+    for pair in (u_bounds, x_bounds):
+        if pair is not None:
+            low, high = pair
+            size = max(
+                size, low if math.isfinite(low) else 0.0, -high if math.isfinite(high) else 0.0
+            )
+    return _power_of_two(size)
+
+
+def weight_scale(*weights: float) -> float:
+    """The power of two nearest above the largest weight (R > 0 makes it positive)."""
+    return _power_of_two(max(weights))
+
+
+def _power_of_two(size: float) -> float:
+    if not (0.0 < size < math.inf):
+        return 1.0
+    _, exponent = math.frexp(size)  # size = m 2^e, 1/2 <= m < 1
+    return math.ldexp(1.0, min(max(exponent, -1000), 1000))
 
 
 #: States below this bound in magnitude are finite with margin (see ``_solve_fast``).
