@@ -16,16 +16,18 @@ infeasibility certificate decides; the solution then has ``fallback=True`` and
 :attr:`MMPCProblem.fallbacks` counts it. A user's own iteration limit (``"user_limit"``)
 is reported as it is.
 
-**Every check is relative to the problem's own scale.** Each solve works in units of the
-state's scale :math:`s` (:func:`problem_scale`, a power of two, so that scaling is
-exact): with every bound and the slack weight divided by :math:`s` the problem is
-homogeneous, :math:`(x, u, \epsilon) = s(\hat x, \hat u, \hat\epsilon)` and
-:math:`J = s^2 \hat J`, so each solver's own tolerances, absolute or not, act relative
-to the state. The readable problem is unchanged: only its parameter values are scaled
-for the solve, and afterwards its parameters, variables and multipliers are set back to
-the problem's own units. A plan is then returned as ``"optimal"`` only if it meets every
-constraint to :data:`PLAN_TOLERANCE` relative to the scale, and its ``cost`` is always
-recomputed from the plan, never taken from a solver.
+**Every check is relative to the problem's own scale.** With every bound and the slack
+weight divided by a power of two :math:`s` the problem is homogeneous,
+:math:`(x, u, \epsilon) = s(\hat x, \hat u, \hat\epsilon)` and :math:`J = s^2 \hat J`,
+and the scaling is exact. The fast path solves in units of the state's scale
+(:func:`problem_scale`), so that DAQP's absolute tolerances act relative to the state;
+a solve through CVXPY in units of the largest of the state and the bounds
+(:func:`solver_scale`), where an interior-point solver's floor of 1 is the problem's own
+scale. The readable problem is unchanged: only its parameter values are scaled for the
+solve, and afterwards its parameters, variables and multipliers are set back to the
+problem's own units. A plan is then returned as ``"optimal"`` only if it meets every
+constraint to :data:`PLAN_TOLERANCE` relative to the state's scale, and its ``cost`` is
+always recomputed from the plan, never taken from a solver.
 """
 
 from __future__ import annotations
@@ -62,6 +64,10 @@ CACHE_SIZE = 64
 #: How close, relative to the cost, a condensed answer through CVXPY must come to the
 #: KKT-certified optimum to be kept (:meth:`MMPCProblem._checked`).
 CVXPY_COST_TOLERANCE = 1e-7
+#: The readable (sparse) problem's answers are checked against the fast path's certified
+#: optimum where the condensed data of the path takes at most this many bytes (about
+#: N = 570 at 15 modes, see :func:`~workbench.condensed.condensed_bytes`).
+CROSS_CHECK_BYTES = 16 * 2**20
 #: Largest violation of a constraint, relative to the scale of the state and of its
 #: bound, of a plan returned as optimal by a CVXPY solver (:meth:`MMPCProblem._plan_check`).
 PLAN_TOLERANCE = 1e-6
@@ -199,7 +205,7 @@ class MMPCProblem:
             result = self._solve_fast(x0, q, key, u_prev)
         else:
             result = self._solve_cvxpy(x0, q, key, u_prev)
-            if self.formulation == "condensed" and result.status == cp.OPTIMAL:
+            if result.status == cp.OPTIMAL:
                 result = self._checked(result, x0, q, key, u_prev)
         if result.status in UNCERTIFIED and self._certifier is not None:
             result = self._certified(x0, q, u_prev)
@@ -232,24 +238,22 @@ class MMPCProblem:
     def _solve_cvxpy(self, x0, q, key, u_prev) -> _Result:
         """Set the parameters and solve ``self.problem`` through CVXPY, in scaled units.
 
-        The parameters get the values of the problem in units of :func:`problem_scale`
-        (and, for the sparse problem, with the weights over :func:`weight_scale`); after
-        the solve the parameters, variables and multipliers are put back in the
-        problem's own units, the plan is checked (:meth:`_plan_check`) and its cost
-        recomputed.
+        The parameters get the values of the problem in units of :func:`solver_scale`;
+        after the solve the parameters, variables and multipliers are put back in the
+        problem's own units, the plan is checked (:meth:`_plan_check`) against the
+        state's scale :func:`problem_scale`, and its cost recomputed.
         """
-        s = self._scale(x0, u_prev)
-        w = weight_scale(self.Q, self.R, self.du_weight) if self.formulation == "sparse" else 1.0
+        s = solver_scale(self._scale(x0, u_prev), self._bounds())
         if self.formulation == "sparse":
             Bd = self.model.B(q)
             for b, Bk in zip(self.block_slices, self.B_blocks, strict=True):
                 Bk.value = Bd[:, b]
-        self._set_parameters(x0, u_prev, s, w)
+        self._set_parameters(x0, u_prev, s)
         if self.formulation == "condensed":
             data = self._path(q, key)["data"]
             values = data.cvxpy_values(x0 / s, u_prev / s)
             if not all_finite(*values.values()):
-                self._set_parameters(x0, u_prev, 1.0, 1.0)
+                self._set_parameters(x0, u_prev, 1.0)
                 return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
             for name, value in values.items():
                 self.parameters[name].value = value
@@ -264,7 +268,7 @@ class MMPCProblem:
             status = str(self.problem.status)
         except Exception as err:  # a solver or its interface failed: report, don't crash
             status, self._error = cp.SOLVER_ERROR, f"{type(err).__name__}: {err}"
-        self._unscale(x0, u_prev, s, w, values if self.formulation == "condensed" else None)
+        self._unscale(x0, u_prev, s, values if self.formulation == "condensed" else None)
         stats = self.problem.solver_stats
         t = getattr(stats, "solve_time", None) if stats is not None else None
         solver_time = float(t) if t is not None else math.nan
@@ -282,22 +286,18 @@ class MMPCProblem:
             x = data.pred.predict(x0, c)
         return self._plan_check(
             _Result(status, u, x, slack, self._plan_cost(u, x, slack, u_prev), solver_time),
-            x0, q, u_prev, s,
+            x0, q, u_prev, self._scale(x0, u_prev),
         )  # fmt: skip
 
-    def _set_parameters(self, x0, u_prev, s: float, w: float) -> None:
-        """The parameter values of the problem in units of ``s`` (state) and ``w``
-        (weights, sparse only); ``s = w = 1`` sets the problem's own values."""
+    def _set_parameters(self, x0, u_prev, s: float) -> None:
+        """The parameter values of the problem in units of ``s``; ``s = 1`` sets the
+        problem's own values."""
         p = self.parameters
         p["u_prev"].value = u_prev / s
         if self.formulation == "sparse":
             p["x0"].value = x0 / s
-            for name in ("Q", "R", "du_weight"):
-                p[name].value = getattr(self, name) / w
-            if "slack_quadratic_weight" in p:
-                p["slack_quadratic_weight"].value = self.slack_quadratic_weight / w
-        if "slack_weight" in p:  # ρ ε: ε scales with s and the cost with s² w
-            p["slack_weight"].value = self.slack_weight / (s * w)
+        if "slack_weight" in p:  # ρ ε: ε scales with s and the cost with s²
+            p["slack_weight"].value = self.slack_weight / s
         for name, pair in (("u", self.u_bounds), ("x", self.x_bounds)):
             for side, value in zip(("min", "max"), pair or (), strict=False):
                 if f"{name}_{side}" in p:
@@ -305,16 +305,16 @@ class MMPCProblem:
         if "du_max" in p:
             p["du_max"].value = self.du_max / s
 
-    def _unscale(self, x0, u_prev, s: float, w: float, values) -> None:
+    def _unscale(self, x0, u_prev, s: float, values) -> None:
         """After a scaled solve: the parameters, variables, multipliers and value of
-        ``self.problem`` back in the problem's own units (exact: s, w are powers of two).
+        ``self.problem`` back in the problem's own units (exact: s is a power of two).
 
-        A multiplier scales with :math:`s w`: the Lagrangian of the scaled problem is
-        that of the problem over :math:`s^2 w`, and its constraints are over :math:`s`.
+        A multiplier scales with :math:`s`: the Lagrangian of the scaled problem is that
+        of the problem over :math:`s^2`, and its constraints are over :math:`s`.
         """
-        if s == 1.0 and w == 1.0:
+        if s == 1.0:
             return
-        self._set_parameters(x0, u_prev, 1.0, 1.0)
+        self._set_parameters(x0, u_prev, 1.0)
         if values is not None:  # condensed: the parameters linear in (x0, u_prev)
             for name in ("g", "t", "h", "e"):
                 if name in values:
@@ -325,10 +325,10 @@ class MMPCProblem:
         for constraint in self.problem.constraints:
             for dual in constraint.dual_variables:
                 if dual.value is not None:
-                    dual.value = dual.value * (s * w)
+                    dual.value = dual.value * s
         if self.problem.value is not None and math.isfinite(self.problem.value):
             # CVXPY keeps the optimal value in `_value` and has no setter for it
-            self.problem._value = self.problem.value * (s * s * w)
+            self.problem._value = self.problem.value * (s * s)
 
     def _plan_cost(self, u, x, slack, u_prev) -> float:
         r"""The cost (26) of the plan ``u`` with states ``x``, recomputed from the plan
@@ -413,21 +413,38 @@ class MMPCProblem:
         return _Result(cp.OPTIMAL, u, x, slack, cost, solver_time)
 
     def _checked(self, result: _Result, x0, q, key, u_prev) -> _Result:
-        r"""The condensed problem's answer through CVXPY, kept only if it is optimal.
+        r"""An answer through CVXPY, kept only if it is optimal.
 
         CVXPY hands back no multipliers in the QP's own form, so the check is against
         the optimum :math:`J^\star` that the fast path certifies by its KKT check: the
         answer's cost, recomputed from its plan, must lie within
         :data:`CVXPY_COST_TOLERANCE` of it relative to the cost, on either side (a cost
         below :math:`J^\star` means an infeasible point); its constraints were checked
-        relative to the scale already (:meth:`_plan_check`). Otherwise the status is a
-        solver error and the certified solve decides.
+        relative to the scale already (:meth:`_plan_check`).
+
+        * Condensed: otherwise the status is a solver error and the certified solve
+          decides.
+        * Sparse (the readable default, and the certified solve itself): an
+          interior-point solver's tolerances have absolute floors that no scaling
+          removes when the state is far below the bounds. Where the condensed data of
+          the path fits :data:`CROSS_CHECK_BYTES`, an answer that disagrees with the
+          certified optimum is replaced by that certified plan (``fallback=True``).
+          Without a certified optimum (the fast path failed its check, or the data is
+          too large) the solver's status and the plan check decide.
         """
+        sparse = self.formulation == "sparse"
+        if sparse and condensed_bytes(self.horizon, self.model.n_modes) > CROSS_CHECK_BYTES:
+            return result
         best = self._solve_fast(x0, q, key, u_prev)
         if best.status == cp.OPTIMAL and abs(result.cost - best.cost) <= (
             CVXPY_COST_TOLERANCE * max(abs(best.cost), abs(result.cost))
         ):
             return result
+        if sparse:
+            if best.status != cp.OPTIMAL:
+                return result
+            self.fallbacks += 1
+            return best._replace(solver_time=result.solver_time, fallback=True)
         return _Result(
             cp.SOLVER_ERROR, solver_time=result.solver_time,
             note=f"{self.solver} through CVXPY returned cost {result.cost:.9g}, but the "
@@ -606,9 +623,22 @@ def problem_scale(x0, u_prev: float, u_bounds, x_bounds) -> float:
     return _power_of_two(size)
 
 
-def weight_scale(*weights: float) -> float:
-    """The power of two nearest above the largest weight (R > 0 makes it positive)."""
-    return _power_of_two(max(weights))
+def solver_scale(state_scale: float, bounds: dict) -> float:
+    r"""The unit of a solve through CVXPY: the power of two nearest above the largest of
+    ``state_scale`` and the finite bounds (``u_bounds``, ``x_bounds``, ``du_max``).
+
+    An interior-point solver such as Clarabel measures its residuals relative to
+    :math:`\max(1, \|b\|_\infty + \dots)`, where :math:`b` holds the bounds. In these
+    units that floor is the problem's own scale: bounds of the state's size (a tight
+    constraint at a small state) are no longer measured against 1, and bounds far above
+    the state are not blown up by the state's scale (which makes the solver stop
+    early). What is left of the floors (a state far below the bounds) the cross-check
+    of :meth:`MMPCProblem._checked` catches.
+    """
+    sizes = [abs(v) for v in (*(bounds["u_bounds"] or ()), *(bounds["x_bounds"] or ()))]
+    if bounds["du_max"] is not None:
+        sizes.append(bounds["du_max"])
+    return _power_of_two(max([state_scale] + [v for v in sizes if v < math.inf]))
 
 
 def _power_of_two(size: float) -> float:

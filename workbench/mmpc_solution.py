@@ -65,7 +65,9 @@ class MMPCSolution:
     fallback : bool
         True when the first answer (the fast path's, or a solver's error) was not
         certified and the result comes from the certifying solve instead (sparse
-        formulation, Clarabel); see :meth:`MMPCProblem.solve`.
+        formulation, Clarabel), or when a CVXPY answer of the sparse problem disagreed
+        with the KKT-certified optimum of the fast path and that certified plan is
+        returned instead; see :meth:`MMPCProblem.solve`.
     """
 
     u: np.ndarray | None

@@ -1,0 +1,244 @@
+"""Every MMPC path is right at every scale of the state, relative to that scale.
+
+The truths hold at the scale they are compared at:
+
+* **joint homogeneity.** Scaling the state, the previous input, every bound, the Δu limit
+  and the linear slack weight by :math:`s` scales the problem (26), (28), (29a)–(29f)
+  exactly: the plan at scale :math:`s` is :math:`s` times the plan at scale 1 and the
+  cost :math:`s^2` times. The truth is the scale-1 copy (states of size 1), the sparse
+  problem solved by Clarabel at tolerance 1e-10.
+* **homogeneity where no bound binds.** With the paper's fixed bounds and a small state,
+  the plan at :math:`s x_0` is :math:`s` times the unbounded plan at :math:`x_0`, when
+  that plan keeps every bound inactive.
+
+Each path (the readable default, sparse with Clarabel's defaults; the certified solve,
+sparse with Clarabel at :data:`~workbench.mmpc.CERTIFIER_OPTS`; the condensed problem
+through CVXPY; the fast path, condensed to DAQP) must agree with the truth: a plan it
+calls optimal meets every constraint to 1e-6 relative to the scale (checked on states
+this test simulates itself), costs what the truth costs to 1e-6 relative, and reports
+the cost this test recomputes from the plan to 1e-9 relative. An infeasible truth must
+not be called optimal. There is no tolerance for a wrong ``"optimal"``.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+from hypothesis import HealthCheck, Phase, assume, given, settings
+from hypothesis import strategies as st
+
+import workbench as wb
+from workbench.mmpc import CERTIFIER_OPTS
+
+TRUTH_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+ZETA_C = 0.41
+PATHS = ("default", "certifier", "condensed", "fast")
+#: The condensed problem through CVXPY compiles dense N x N parameters: short horizons only.
+CONDENSED_CVXPY_HORIZON = 60
+
+
+@cache
+def model_of(n_modes: int):
+    return wb.modal_model(wb.ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=n_modes, dt=0.016)
+
+
+@cache
+def problem(n_modes, horizon, structure, path):
+    """One problem per structure (which bounds exist); values are set by ``update``."""
+    has_u, x_kind, has_du = structure
+    kw = {
+        "u_bounds": (-1.0, 1.0) if has_u else None,
+        "x_bounds": None if x_kind == "none" else (-1.0, 1.0),
+        "constraint_point": None if x_kind == "none" else ZETA_C,
+        "du_weight": 0.5,
+        "du_max": 1.0 if has_du else None,
+    }
+    if x_kind == "hard":
+        kw["slack_weight"] = math.inf
+    if path in ("condensed", "fast"):
+        kw["formulation"] = "condensed"
+        kw["solver"] = "DAQP" if path == "fast" else "CLARABEL"
+    elif path == "certifier":
+        kw["solver_opts"] = CERTIFIER_OPTS
+    elif path == "truth":
+        kw["solver_opts"] = TRUTH_OPTS
+    return wb.build_mmpc(model_of(n_modes), horizon, 1.0, 1.0, **kw)
+
+
+def configured(case, path, s):
+    """The problem of ``case`` at scale ``s`` (bounds, Δu limit and ρ times s)."""
+    mpc = problem(case["n_modes"], case["horizon"], case["structure"], path)
+    kw = {"Q": case["Q"], "R": case["R"], "du_weight": case["du_weight"]}
+    if mpc.u_bounds is not None:
+        kw["u_bounds"] = tuple(s * b for b in case["u_bounds"])
+    if mpc.x_bounds is not None:
+        kw["x_bounds"] = tuple(s * b for b in case["x_bounds"])
+        if mpc.soft:
+            kw["slack_weight"] = s * case["slack_weight"]
+    if mpc.du_max is not None:
+        kw["du_max"] = s * case["du_max"]
+    return mpc.update(**kw)
+
+
+def simulate(model, x0, positions, u):
+    """States from the plan ``u``, by the model's own recursion (not the MPC's)."""
+    Bd = model.B(positions)
+    x = np.empty((model.n_modes, u.size + 1))
+    x[:, 0] = x0
+    for i in range(u.size):
+        x[:, i + 1] = model.A * x[:, i] + Bd[:, i] * u[i]
+    return x
+
+
+def recomputed_cost(mpc, sol, u_prev):
+    """The cost (26) of the plan (u, x, ε) as reported, from its definition."""
+    model, N = mpc.model, mpc.horizon
+    u, x, eps = sol.u, sol.x, sol.slack
+    a = model.A
+    tail = np.zeros(model.n_modes)
+    tail[model.fast] = 1.0 / (1.0 - a[model.fast] ** 2)  # Σ_k a^{2k} of a stable mode
+    du = np.diff(u, prepend=u_prev, append=0.0)
+    cost = mpc.Q * (np.sum(x[:, :N] ** 2) + tail @ x[:, N] ** 2)
+    cost += mpc.R * u @ u + mpc.du_weight * du @ du
+    if mpc.x_bounds is not None and mpc.soft:
+        cost += mpc.slack_weight * eps.sum() + mpc.slack_quadratic_weight * eps @ eps
+    return float(cost)
+
+
+def violation(mpc, sol, x0, positions, u_prev, s):
+    """Largest constraint violation of the plan, relative to s (s + |bound| for bounds),
+    on states simulated from its inputs; also how far its states are from those."""
+    model = mpc.model
+    u, eps = sol.u, sol.slack
+    x = simulate(model, x0, positions, u)
+    worst = float(np.abs(sol.x - x).max()) / s
+    worst = max(worst, float(np.abs(x[model.slow, -1]).max()) / s)  # (29f)
+
+    def over(v, bound):
+        return 0.0 if not math.isfinite(bound) else float(np.max(v - bound)) / (s + abs(bound))
+
+    if mpc.u_bounds is not None:
+        worst = max(worst, over(u, mpc.u_bounds[1]), over(-u, -mpc.u_bounds[0]))
+    if mpc.du_max is not None:
+        worst = max(worst, over(np.abs(np.diff(u, prepend=u_prev, append=0.0)), mpc.du_max))
+    if mpc.x_bounds is not None:
+        point = model.point_functional(ZETA_C) @ x[:, 1:]
+        e = eps if mpc.soft else 0.0
+        worst = max(worst, over(point - e, mpc.x_bounds[1]), over(-point - e, -mpc.x_bounds[0]))
+        worst = max(worst, float(np.max(-eps)) / s)
+    return worst
+
+
+def assert_right(path, mpc, sol, truth_cost, x0, positions, u_prev, s):
+    """``sol`` (at scale s) against the truth's cost ``truth_cost`` (at scale s)."""
+    where = f"{path} at scale {s:.1e}: {sol.status}"
+    if truth_cost is None:  # the truth is infeasible
+        assert not sol.ok, f"{where}, but the truth is infeasible"
+        return
+    assert sol.ok, f"{where}, but the truth is optimal ({sol.hint})"
+    assert violation(mpc, sol, x0, positions, u_prev, s) <= 1e-6, where
+    assert abs(sol.cost - recomputed_cost(mpc, sol, u_prev)) <= 1e-9 * sol.cost, where
+    assert abs(sol.cost - truth_cost) <= 1e-6 * truth_cost, (where, sol.cost, truth_cost)
+
+
+def bounds(low, high):
+    return st.tuples(st.floats(low, high), st.floats(low, high)).map(lambda p: (-p[0], p[1]))
+
+
+cases = st.fixed_dictionaries(
+    {
+        "n_modes": st.sampled_from([3, 4, 4, 6]),
+        "horizon": st.sampled_from([5, 12, 12, 30, 30, 50, 120, 400]),
+        "structure": st.tuples(
+            st.booleans(), st.sampled_from(["none", "soft", "hard"]), st.booleans()
+        ),
+        "Q": st.floats(-2.0, 3.0).map(lambda e: 10.0**e),
+        "R": st.floats(-4.0, 1.0).map(lambda e: 10.0**e),
+        "du_weight": st.sampled_from([0.0, 0.0, 1e-2, 1.0]),
+        "u_bounds": bounds(0.05, 20.0),
+        "x_bounds": bounds(0.05, 3.0),
+        "du_max": st.floats(0.05, 5.0),
+        "slack_weight": st.sampled_from([1e2, 1e5]),
+        "exponent": st.floats(-8.0, 3.0),
+        "seed": st.integers(0, 2**32 - 1),
+        "moving": st.booleans(),
+        "u_prev": st.floats(-1.0, 1.0),
+    }
+)
+
+
+def state_and_positions(case):
+    rng = np.random.default_rng(case["seed"])
+    x0 = rng.standard_normal(case["n_modes"])
+    x0 /= np.abs(x0).max()  # size 1
+    N = case["horizon"]
+    if case["moving"]:
+        q = np.linspace(*rng.uniform(0.05, 0.95, 2), N)
+    else:
+        q = np.full(N, rng.uniform(0.05, 0.95))
+    return x0, q
+
+
+#: No shrinking: a failure is reported as drawn (shrinking re-solves for minutes).
+PHASES = (Phase.explicit, Phase.reuse, Phase.generate)
+
+
+@settings(
+    max_examples=24,
+    deadline=None,
+    derandomize=True,
+    phases=PHASES,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(case=cases)
+def test_every_path_is_right_at_every_scale(case):
+    s = 10.0 ** case["exponent"]
+    x0, q = state_and_positions(case)
+    u_prev = case["u_prev"]
+    ref = configured(case, "truth", 1.0).solve(x0, q, u_prev)
+    assume(ref.ok or ref.status == "infeasible")  # a truth that is itself unsure: skip
+    truth_cost = s * s * ref.cost if ref.ok else None
+    for path in PATHS:
+        if path == "condensed" and case["horizon"] > CONDENSED_CVXPY_HORIZON:
+            continue
+        mpc = configured(case, path, s)
+        sol = mpc.solve(s * x0, q, s * u_prev, fast=path == "fast")
+        assert_right(path, mpc, sol, truth_cost, s * x0, q, s * u_prev, s)
+
+
+@settings(max_examples=10, deadline=None, derandomize=True, phases=PHASES)
+@given(
+    n_modes=st.sampled_from([4, 6, 15]),
+    horizon=st.sampled_from([20, 50, 82, 120]),
+    exponent=st.floats(-8.0, -3.0),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_homogeneous_where_no_bound_binds(n_modes, horizon, exponent, seed):
+    """The paper's weights and bounds: from a small state no bound binds, so every path
+    gives s times the unbounded plan of the state of size 1, at s² times its cost."""
+    model = model_of(n_modes)
+    rng = np.random.default_rng(seed)
+    x0 = rng.standard_normal(n_modes)
+    x0 /= np.abs(x0).max()
+    s = 10.0**exponent
+    free = wb.build_mmpc(model, horizon, 100.0, 0.01, None, None, None, solver_opts=TRUTH_OPTS)
+    ref = free.solve(x0, 0.1)
+    assert ref.ok
+    point = model.point_functional(ZETA_C) @ ref.x
+    assume(s * np.abs(ref.u).max() < 8.0 and -0.9 < s * point.min() and s * point.max() < 1.9)
+    for path in PATHS:
+        kw = {}
+        if path in ("condensed", "fast"):
+            if path == "condensed" and horizon > CONDENSED_CVXPY_HORIZON:
+                continue
+            kw = {"formulation": "condensed", "solver": "DAQP" if path == "fast" else "CLARABEL"}
+        elif path == "certifier":
+            kw = {"solver_opts": CERTIFIER_OPTS}
+        mpc = wb.build_mmpc(model, horizon, 100.0, 0.01, (-9.0, 9.0), (-1.0, 2.0), ZETA_C, **kw)
+        sol = mpc.solve(s * x0, 0.1, fast=path == "fast")
+        assert_right(path, mpc, sol, s * s * ref.cost, s * x0, np.full(horizon, 0.1), 0.0, s)
+        # R‖u‖² makes the cost strongly convex: J(u) - J* >= R ‖u - u*‖² for a feasible u
+        bound = math.sqrt(2e-6 * s * s * ref.cost / mpc.R)
+        assert np.linalg.norm(sol.u - s * ref.u) <= bound, path
