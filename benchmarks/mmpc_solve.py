@@ -245,7 +245,9 @@ def main() -> None:
     quick = "--quick" in sys.argv[1:]
     only_resolve = "--resolve" in sys.argv[1:]
     model = modal_model(ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=15, dt=0.016)
-    print("MMPC benchmark: h = 0.016, actuator at 0.1, the paper's weights (§III)\n")
+    print("MMPC benchmark: h = 0.016, actuator at 0.1, the paper's weights (§III)")
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(f"load average (1, 5, 15 min): {load} on {os.cpu_count()} cores\n")
     states = closed_loop_states(model)
     section_resolve(model, states)
     if only_resolve:
