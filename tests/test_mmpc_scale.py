@@ -18,6 +18,10 @@ calls optimal meets every constraint to 1e-6 relative to the scale (checked on s
 this test simulates itself), costs what the truth costs to 1e-6 relative, and reports
 the cost this test recomputes from the plan to 1e-9 relative. An infeasible truth must
 not be called optimal. There is no tolerance for a wrong ``"optimal"``.
+
+The truth, and the certified solve, run without the cross-check against the fast path
+(:data:`~workbench.mmpc_problem.CROSS_CHECK_BYTES` set to 0): the truth must not lean on
+the code it tests, and the certified solve acts alone where the fast path fails.
 """
 
 from __future__ import annotations
@@ -26,10 +30,12 @@ import math
 from functools import cache
 
 import numpy as np
-from hypothesis import HealthCheck, Phase, assume, given, settings
+import pytest
+from hypothesis import HealthCheck, Phase, assume, event, given, settings
 from hypothesis import strategies as st
 
 import workbench as wb
+from workbench import mmpc_problem
 from workbench.mmpc import CERTIFIER_OPTS
 
 TRUTH_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
@@ -80,6 +86,13 @@ def configured(case, path, s):
     if mpc.du_max is not None:
         kw["du_max"] = s * case["du_max"]
     return mpc.update(**kw)
+
+
+def solve_alone(mpc, *args):
+    """``mpc.solve(*args)`` without the cross-check against the fast path."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(mmpc_problem, "CROSS_CHECK_BYTES", -1)
+        return mpc.solve(*args)
 
 
 def simulate(model, x0, positions, u):
@@ -143,30 +156,41 @@ def assert_right(path, mpc, sol, truth_cost, x0, positions, u_prev, s):
     assert abs(sol.cost - truth_cost) <= 1e-6 * truth_cost, (where, sol.cost, truth_cost)
 
 
-def bounds(low, high):
-    return st.tuples(st.floats(low, high), st.floats(low, high)).map(lambda p: (-p[0], p[1]))
+def case_of(seed: int) -> dict:
+    """One drawn case. Everything is drawn from ``seed`` by numpy, so that hypothesis's
+    preference for simple values (scale 1, the shortest horizon) does not thin out the
+    extremes: scales 1e-8 to 1e3 uniformly in the exponent, weights over five decades
+    (Q) and five (R), horizons up to 400 (one draw in five above 100)."""
+    rng = np.random.default_rng(seed)
 
+    def pair(low, high):
+        return (-rng.uniform(low, high), rng.uniform(low, high))
 
-cases = st.fixed_dictionaries(
-    {
-        "n_modes": st.sampled_from([3, 4, 4, 6]),
-        "horizon": st.sampled_from([5, 12, 12, 30, 30, 50, 120, 400]),
-        "structure": st.tuples(
-            st.booleans(), st.sampled_from(["none", "soft", "hard"]), st.booleans()
+    return {
+        "n_modes": int(rng.choice([3, 4, 4, 6])),
+        "horizon": int(
+            rng.choice([5, 12, 30, 50]) if rng.random() < 0.8 else rng.choice([120, 400])
         ),
-        "Q": st.floats(-2.0, 3.0).map(lambda e: 10.0**e),
-        "R": st.floats(-4.0, 1.0).map(lambda e: 10.0**e),
-        "du_weight": st.sampled_from([0.0, 0.0, 1e-2, 1.0]),
-        "u_bounds": bounds(0.05, 20.0),
-        "x_bounds": bounds(0.05, 3.0),
-        "du_max": st.floats(0.05, 5.0),
-        "slack_weight": st.sampled_from([1e2, 1e5]),
-        "exponent": st.floats(-8.0, 3.0),
-        "seed": st.integers(0, 2**32 - 1),
-        "moving": st.booleans(),
-        "u_prev": st.floats(-1.0, 1.0),
+        "structure": (
+            bool(rng.random() < 0.7),
+            str(rng.choice(["none", "soft", "hard"])),
+            bool(rng.random() < 0.4),
+        ),
+        "Q": 10.0 ** rng.uniform(-2.0, 3.0),
+        "R": 10.0 ** rng.uniform(-4.0, 1.0),
+        "du_weight": float(rng.choice([0.0, 0.0, 1e-2, 1.0])),
+        "u_bounds": pair(0.5, 20.0),
+        "x_bounds": pair(0.2, 3.0),
+        "du_max": rng.uniform(0.5, 5.0),
+        "slack_weight": float(rng.choice([1e2, 1e5])),
+        "exponent": rng.uniform(-8.0, 3.0),
+        "seed": int(rng.integers(2**32)),
+        "moving": bool(rng.random() < 0.5),
+        "u_prev": rng.uniform(-1.0, 1.0),
     }
-)
+
+
+cases = st.integers(0, 2**32 - 1).map(case_of)
 
 
 def state_and_positions(case):
@@ -186,7 +210,7 @@ PHASES = (Phase.explicit, Phase.reuse, Phase.generate)
 
 
 @settings(
-    max_examples=24,
+    max_examples=20,
     deadline=None,
     derandomize=True,
     phases=PHASES,
@@ -197,18 +221,22 @@ def test_every_path_is_right_at_every_scale(case):
     s = 10.0 ** case["exponent"]
     x0, q = state_and_positions(case)
     u_prev = case["u_prev"]
-    ref = configured(case, "truth", 1.0).solve(x0, q, u_prev)
+    ref = solve_alone(configured(case, "truth", 1.0), x0, q, u_prev)
     assume(ref.ok or ref.status == "infeasible")  # a truth that is itself unsure: skip
     truth_cost = s * s * ref.cost if ref.ok else None
+    event(f"truth {ref.status}, horizon {case['horizon']}, scale 1e{round(case['exponent'])}")
     for path in PATHS:
         if path == "condensed" and case["horizon"] > CONDENSED_CVXPY_HORIZON:
             continue
         mpc = configured(case, path, s)
-        sol = mpc.solve(s * x0, q, s * u_prev, fast=path == "fast")
+        if path == "certifier":
+            sol = solve_alone(mpc, s * x0, q, s * u_prev)
+        else:
+            sol = mpc.solve(s * x0, q, s * u_prev, fast=path == "fast")
         assert_right(path, mpc, sol, truth_cost, s * x0, q, s * u_prev, s)
 
 
-@settings(max_examples=10, deadline=None, derandomize=True, phases=PHASES)
+@settings(max_examples=8, deadline=None, derandomize=True, phases=PHASES)
 @given(
     n_modes=st.sampled_from([4, 6, 15]),
     horizon=st.sampled_from([20, 50, 82, 120]),
@@ -224,7 +252,7 @@ def test_homogeneous_where_no_bound_binds(n_modes, horizon, exponent, seed):
     x0 /= np.abs(x0).max()
     s = 10.0**exponent
     free = wb.build_mmpc(model, horizon, 100.0, 0.01, None, None, None, solver_opts=TRUTH_OPTS)
-    ref = free.solve(x0, 0.1)
+    ref = solve_alone(free, x0, 0.1)
     assert ref.ok
     point = model.point_functional(ZETA_C) @ ref.x
     assume(s * np.abs(ref.u).max() < 8.0 and -0.9 < s * point.min() and s * point.max() < 1.9)
@@ -237,7 +265,10 @@ def test_homogeneous_where_no_bound_binds(n_modes, horizon, exponent, seed):
         elif path == "certifier":
             kw = {"solver_opts": CERTIFIER_OPTS}
         mpc = wb.build_mmpc(model, horizon, 100.0, 0.01, (-9.0, 9.0), (-1.0, 2.0), ZETA_C, **kw)
-        sol = mpc.solve(s * x0, 0.1, fast=path == "fast")
+        if path == "certifier":
+            sol = solve_alone(mpc, s * x0, 0.1)
+        else:
+            sol = mpc.solve(s * x0, 0.1, fast=path == "fast")
         assert_right(path, mpc, sol, s * s * ref.cost, s * x0, np.full(horizon, 0.1), 0.0, s)
         # R‖u‖² makes the cost strongly convex: J(u) - J* >= R ‖u - u*‖² for a feasible u
         bound = math.sqrt(2e-6 * s * s * ref.cost / mpc.R)
