@@ -14,8 +14,8 @@ The truths hold at the scale they are compared at:
 Each path (the readable default, sparse with Clarabel's defaults; the certified solve,
 sparse with Clarabel at :data:`~workbench.mmpc.CERTIFIER_OPTS`; the condensed problem
 through CVXPY; the fast path, condensed to DAQP) must agree with the truth: a plan it
-calls optimal meets every constraint to 1e-6 relative to the scale (checked on states
-this test simulates itself), costs what the truth costs to 1e-6 relative, and reports
+calls optimal meets every constraint to 1e-6 relative to the scale (each step of the
+model's own recursion, checked here), costs what the truth costs to 1e-6 relative, and reports
 the cost this test recomputes from the plan to 1e-9 relative. An infeasible truth must
 not be called optimal. There is no tolerance for a wrong ``"optimal"``.
 
@@ -95,16 +95,6 @@ def solve_alone(mpc, *args):
         return mpc.solve(*args)
 
 
-def simulate(model, x0, positions, u):
-    """States from the plan ``u``, by the model's own recursion (not the MPC's)."""
-    Bd = model.B(positions)
-    x = np.empty((model.n_modes, u.size + 1))
-    x[:, 0] = x0
-    for i in range(u.size):
-        x[:, i + 1] = model.A * x[:, i] + Bd[:, i] * u[i]
-    return x
-
-
 def recomputed_cost(mpc, sol, u_prev):
     """The cost (26) of the plan (u, x, ε) as reported, from its definition."""
     model, N = mpc.model, mpc.horizon
@@ -121,13 +111,16 @@ def recomputed_cost(mpc, sol, u_prev):
 
 
 def violation(mpc, sol, x0, positions, u_prev, s):
-    """Largest constraint violation of the plan, relative to s (s + |bound| for bounds),
-    on states simulated from its inputs; also how far its states are from those."""
+    """Largest constraint violation of the plan (u, x, ε), relative to s: the equalities
+    (x_0, each step of the model's own recursion, (29f)) against max(s, |x|), the
+    bounds against s + |bound|."""
     model = mpc.model
-    u, eps = sol.u, sol.slack
-    x = simulate(model, x0, positions, u)
-    worst = float(np.abs(sol.x - x).max()) / s
-    worst = max(worst, float(np.abs(x[model.slow, -1]).max()) / s)  # (29f)
+    u, eps, x = sol.u, sol.slack, sol.x
+    Bd = model.B(positions)
+    steps = [x[:, i + 1] - model.A * x[:, i] - Bd[:, i] * u[i] for i in range(u.size)]
+    worst = max(float(np.abs(x[:, 0] - x0).max()), float(np.abs(steps).max()))
+    worst = max(worst, float(np.abs(x[model.slow, -1]).max()))  # (29f)
+    worst /= max(s, float(np.abs(x).max()))
 
     def over(v, bound):
         return 0.0 if not math.isfinite(bound) else float(np.max(v - bound)) / (s + abs(bound))

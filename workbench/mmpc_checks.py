@@ -58,11 +58,13 @@ def positions(mpc, positions) -> tuple[np.ndarray, bytes]:
 
 def plan_violation(mpc, x0, q, u_prev: float, u, x, slack, s: float) -> float:
     r"""Largest violation of the constraints of (26), (29a)–(29f) by a plan, relative to
-    the scale :math:`s` of the problem (:func:`~workbench.mmpc_problem.problem_scale`).
+    the size :math:`s` of the problem (:func:`~workbench.mmpc_problem.state_size`).
 
-    The equalities (:math:`x_0 = x(\iota)`, the dynamics (29a)–(29b), (29f)) are measured
-    against :math:`\max(s, \|x\|_\infty)`; each bound (29c), (26), (29d)–(29e) against
-    :math:`s + |\text{bound}|`. Non-finite numbers give ``inf``.
+    The equalities (:math:`x_0 = x(\iota)`, each step of the dynamics (29a)–(29b), (29f))
+    are measured against :math:`\max(s, \|x\|_\infty)`; each bound (29c), (26),
+    (29d)–(29e) against :math:`s + |\text{bound}|`. (Step by step: states simulated from
+    the inputs alone would grow the rounding errors with the unstable modes, by
+    :math:`10^9` over 200 steps at :math:`\eta = 6.5`.) Non-finite numbers give ``inf``.
     """
     model = mpc.model
     if not (np.isfinite(u).all() and np.isfinite(x).all() and np.isfinite(slack).all()):

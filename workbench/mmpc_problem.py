@@ -286,7 +286,7 @@ class MMPCProblem:
             x = data.pred.predict(x0, c)
         return self._plan_check(
             _Result(status, u, x, slack, self._plan_cost(u, x, slack, u_prev), solver_time),
-            x0, q, u_prev, self._scale(x0, u_prev),
+            x0, q, u_prev, self._size(x0, u_prev),
         )  # fmt: skip
 
     def _set_parameters(self, x0, u_prev, s: float) -> None:
@@ -348,8 +348,7 @@ class MMPCProblem:
         r"""``r`` if its plan meets every constraint to :data:`PLAN_TOLERANCE` relative to
         the scale, else a solver error (then the certified solve decides).
 
-        The equalities (the measured state, (29a)–(29b), (29f)) are measured against
-        :math:`\max(s, \|x\|_\infty)`, each bound against :math:`s + |\text{bound}|`.
+        See :func:`~workbench.mmpc_checks.plan_violation`; ``s`` is :func:`state_size`.
         """
         violation = checks.plan_violation(self, x0, q, u_prev, r.u, r.x, r.slack, s)
         if violation <= PLAN_TOLERANCE:
@@ -573,11 +572,15 @@ class MMPCProblem:
             self._paths.move_to_end(key)  # most recent last
         return entry
 
-    def _scale(self, x0, u_prev: float) -> float:
-        """:func:`problem_scale` of this solve (``u_prev`` counts only where it enters
-        (26): with a Δu weight or limit)."""
+    def _size(self, x0, u_prev: float) -> float:
+        """:func:`state_size` of this solve (``u_prev`` counts only where it enters (26):
+        with a Δu weight or limit)."""
         du_terms = self.du_weight > 0 or self.du_max is not None
-        return problem_scale(x0, u_prev if du_terms else 0.0, self.u_bounds, self.x_bounds)
+        return state_size(x0, u_prev if du_terms else 0.0, self.u_bounds, self.x_bounds)
+
+    def _scale(self, x0, u_prev: float) -> float:
+        """:func:`problem_scale` of this solve."""
+        return _power_of_two(self._size(x0, u_prev))
 
     @cached_property
     def _S(self) -> np.ndarray:
@@ -601,17 +604,15 @@ class MMPCProblem:
         return checks.hint(self, q, status, note)
 
 
-def problem_scale(x0, u_prev: float, u_bounds, x_bounds) -> float:
-    r"""The scale :math:`s` of one solve: the power of two nearest above
+def state_size(x0, u_prev: float, u_bounds, x_bounds) -> float:
+    r"""The size of one solve, what its checks are relative to:
 
     .. math::
 
         \max\big(\|x_0\|_\infty,\ |u_{prev}|,\ \text{the distance of 0 from the
         bounds}\big),
 
-    or 1 when that is 0. In units of :math:`s` the state is at most 1, and a bound that
-    excludes a zero plan is at most 1 too. A power of two, so that dividing by it and
-    multiplying back is exact.
+    or 1 when that is 0.
     """
     size = max(float(np.abs(x0).max()), abs(float(u_prev)))
     for pair in (u_bounds, x_bounds):
@@ -620,7 +621,15 @@ def problem_scale(x0, u_prev: float, u_bounds, x_bounds) -> float:
             size = max(
                 size, low if math.isfinite(low) else 0.0, -high if math.isfinite(high) else 0.0
             )
-    return _power_of_two(size)
+    return size if 0.0 < size < math.inf else 1.0
+
+
+def problem_scale(x0, u_prev: float, u_bounds, x_bounds) -> float:
+    """The unit :math:`s` of the fast path: the power of two nearest above
+    :func:`state_size`. In units of :math:`s` the state is at most 1, and a bound that
+    excludes a zero plan is at most 1 too; a power of two, so that dividing by it and
+    multiplying back is exact."""
+    return _power_of_two(state_size(x0, u_prev, u_bounds, x_bounds))
 
 
 def solver_scale(state_scale: float, bounds: dict) -> float:
