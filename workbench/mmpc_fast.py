@@ -51,8 +51,8 @@ import numpy as np
 #: relative to :math:`|J|`. DAQP meets every row it can move to ``primal_tol`` (1e-10 of
 #: the scale); the primal tolerance is the plan tolerance of the CVXPY paths, 1e-6, for
 #: the rows it cannot move: (29f) of a mode whose input vector is 0 (the actuator fixed
-#: on its node, as in the paper's study at 0.5, where that mode holds rounding noise of
-#: about 3e-7 of the state near the end of the loop).
+#: on its node, as in the paper's study at 0.5, where that mode keeps a value of
+#: about 3e-7 of the state near the end of the loop, that no input can change).
 KKT_TOLERANCES = {"stationarity": 1e-9, "primal": 1e-6, "gap": 1e-9}
 #: DAQP settings of the fast path: a primal tolerance well below the check's.
 DAQP_SETTINGS = {"primal_tol": 1e-10}
