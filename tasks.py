@@ -34,9 +34,10 @@ LEVELS = ("runtime", "notebooks", "test")
 SPEC = {"runtime": ".", "notebooks": ".[notebooks]", "test": ".[test]"}
 NEEDS = {"reproduce": "runtime", "notebooks": "notebooks", "site": "notebooks", "test": "test"}
 #: First-install figures, each level on top of the one before: minutes and megabytes.
-#: Measured by ``benchmarks/times.py --install`` on a busy 2-core machine (load 11-16)
-#: with pip's cache warm; an idle machine is faster, a cold cache slower.
-INSTALL_COST = {"runtime": (3, 570), "notebooks": (2, 260), "test": (2, 340)}
+#: Measured by ``benchmarks/times.py --install`` on a busy 2-core machine (load 10-19)
+#: with pip's cache warm (2 min 24 s, 2 min 6 s, 67 s; +618, +575, +271 MB, a venv of
+#: 638, 1212 and 1483 MB in all); an idle machine is faster, a cold cache slower.
+INSTALL_COST = {"runtime": (3, 620), "notebooks": (3, 580), "test": (2, 270)}
 #: How long each task runs on 2 cores, from ``benchmarks/times.py`` (the README's times).
 RUN_TIME = {
     "reproduce": "about 8 seconds",

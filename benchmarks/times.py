@@ -142,7 +142,10 @@ def time_install() -> list[tuple[str, float, int]]:
             size = _disk(venv)
             rows.append((spec, seconds, size - before))
             before = size
-            print(f"  pip install {spec:14s} {_fmt(seconds):>10s}  +{rows[-1][2] / 1e6:.0f} MB")
+            print(
+                f"  pip install {spec:14s} {_fmt(seconds):>10s}  +{rows[-1][2] / 1e6:.0f} MB,"
+                f" the venv {size / 1e6:.0f} MB in all"
+            )
     return rows
 
 
