@@ -357,7 +357,7 @@ def simulate(
         Number of samples (250 samples of h = 0.016 make the paper's 4 time units).
     policy : {"switching", "fixed"} or callable
         The activation policy (30), the actuator held at ``position``, or a policy of
-        your own: a :data:`~workbench.closed_loop.Schedule`, called as
+        your own: a :data:`~workbench.loop.run.Schedule`, called as
         ``policy(step, x, u_prev)`` at every sample, that returns the actuator positions
         over the MPC horizon, shape ``(scenario.horizon,)``. Its attribute
         ``decisions``, if it has one, is recorded in the History at the end.
