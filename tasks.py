@@ -2,12 +2,13 @@
 
     python3 tasks.py reproduce [--out DIR]   # the main job: reproduce the paper's figures
     python3 tasks.py notebooks               # install Jupyter to open the notebooks
-    python3 tasks.py site [--out DIR]        # the course site: every notebook as a page
+    python3 tasks.py site [--out DIR]        # the course site: every notebook as a page,
+                                             # and the API reference (docs/api/) in api/
     python3 tasks.py test [pytest args]      # lint, format, import layers and the whole suite
 
 On first use it creates the project's own virtual environment in ``.venv`` and installs
 what the task needs, no more: ``reproduce`` the runtime dependencies, ``notebooks`` and
-``site`` the ``notebooks`` extra as well (Jupyter, ipywidgets, Voilà, MathJax), ``test``
+``site`` the ``notebooks`` extra as well (Jupyter, ipywidgets, Voilà, MathJax, Sphinx), ``test``
 the ``test`` extra (the notebooks extra plus pytest, ruff, Playwright, otter-grader). Each
 level is remembered by its own stamp, so a task never re-installs what a larger one
 already did; all are refreshed when ``pyproject.toml`` changes. Only Python >= 3.11 and
@@ -33,9 +34,10 @@ LEVELS = ("runtime", "notebooks", "test")
 SPEC = {"runtime": ".", "notebooks": ".[notebooks]", "test": ".[test]"}
 NEEDS = {"reproduce": "runtime", "notebooks": "notebooks", "site": "notebooks", "test": "test"}
 #: First-install figures, each level on top of the one before: minutes and megabytes.
-#: Measured by ``benchmarks/times.py --install`` on a busy 2-core machine (load 11-16)
-#: with pip's cache warm; an idle machine is faster, a cold cache slower.
-INSTALL_COST = {"runtime": (3, 570), "notebooks": (2, 260), "test": (2, 340)}
+#: Measured by ``benchmarks/times.py --install`` on a busy 2-core machine (load 10-19)
+#: with pip's cache warm (2 min 24 s, 2 min 6 s, 67 s; +618, +575, +271 MB, a venv of
+#: 638, 1212 and 1483 MB in all); an idle machine is faster, a cold cache slower.
+INSTALL_COST = {"runtime": (3, 620), "notebooks": (3, 580), "test": (2, 270)}
 #: How long each task runs on 2 cores, from ``benchmarks/times.py`` (the README's times).
 RUN_TIME = {
     "reproduce": "about 8 seconds",

@@ -280,6 +280,7 @@ def sparse_resolve_times(model, states, repeats: int = 2) -> dict:
             scratch._paths.clear()  # condense the path again and set DAQP up afresh
             sol = scratch.solve(x, POSITION, fast=True)
             out["condensed DAQP from scratch"].append(sol.solve_time)
+    parts["fallbacks"] = [runs["sparse default"].fallbacks]
     return {k: np.array(v) for k, v in {**out, **parts}.items()}
 
 
@@ -320,6 +321,7 @@ def section_sparse(model, states, busy: bool = False):
               f" {ms(mapping)}; the rest {ms(total - clar - mapping)}")  # fmt: skip
         print(f"     largest relative cost difference, default against Clarabel's defaults:"
               f" {np.max(t['cost_err']):.1e}")  # fmt: skip
+        print(f"     answers of the default replaced by the certified plan: {t['fallbacks'][0]}")
         print(f"     target sparse default <= 5x from scratch: {_ok(total <= 5 * ref)}")
     print()
 
@@ -334,7 +336,9 @@ def main() -> None:
     busy = "--busy" in sys.argv[1:]
     only_sparse = "--sparse" in sys.argv[1:] or busy
     model = modal_model(ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=15, dt=0.016)
-    print("MMPC benchmark: h = 0.016, actuator at 0.1, the paper's weights (§III)\n")
+    print("MMPC benchmark: h = 0.016, actuator at 0.1, the paper's weights (§III)")
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(f"load average (1, 5, 15 min): {load} on {os.cpu_count()} cores\n")
     states = closed_loop_states(model)
     if only_sparse:
         section_sparse(model, states, busy)

@@ -15,6 +15,19 @@ with Clarabel at tight tolerances (:data:`CERTIFIER_OPTS`), whose optimality or
 infeasibility certificate decides; the solution then has ``fallback=True`` and
 :attr:`MMPCProblem.fallbacks` counts it. A user's own iteration limit (``"user_limit"``)
 is reported as it is.
+
+**Every check is relative to the problem's own scale.** With every bound and the slack
+weight divided by a power of two :math:`s` the problem is homogeneous,
+:math:`(x, u, \epsilon) = s(\hat x, \hat u, \hat\epsilon)` and :math:`J = s^2 \hat J`,
+and the scaling is exact. The fast path solves in units of the state's scale
+(:func:`problem_scale`), so that DAQP's absolute tolerances act relative to the state;
+a solve through CVXPY in units of the largest of the state and the bounds
+(:func:`solver_scale`), where an interior-point solver's floor of 1 is the problem's own
+scale. The readable problem is unchanged: only its parameter values are scaled for the
+solve, and afterwards its parameters, variables and multipliers are set back to the
+problem's own units. A plan is then returned as ``"optimal"`` only if it meets every
+constraint to :data:`PLAN_TOLERANCE` relative to the state's scale, and its ``cost`` is
+always recomputed from the plan, never taken from a solver.
 """
 
 from __future__ import annotations
@@ -51,16 +64,23 @@ _SOLVE_KW = {"PROXQP": {"warm_start": False}}
 #: there (``benchmarks/mmpc_solve.py --sparse``); its stopping tests are unchanged, so a
 #: plan is still "optimal" only to Clarabel's default tolerances (1e-8).
 DEFAULT_SOLVER_OPTS = {"CLARABEL": {"iterative_refinement_enable": False}}
-#: Clarabel's tolerances in the certified solve.
+#: Clarabel's tolerances in the certified solve (in units of the scale, see above).
 CERTIFIER_OPTS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 #: Memory the condensed data of recent actuator paths may take (see ``_path``).
 CACHE_BUDGET_BYTES = 256 * 2**20
 #: At most this many actuator paths are cached.
 CACHE_SIZE = 64
-#: Statuses after which the certified solve decides (see the module docstring).
-#: How close (relative, absolute) a condensed answer through CVXPY must come to the
+#: How close, relative to the cost, a condensed answer through CVXPY must come to the
 #: KKT-certified optimum to be kept (:meth:`MMPCProblem._checked`).
-CVXPY_COST_TOLERANCE = (1e-7, 1e-12)
+CVXPY_COST_TOLERANCE = 1e-7
+#: The readable (sparse) problem's answers are checked against the fast path's certified
+#: optimum where the condensed data of the path takes at most this many bytes (about
+#: N = 570 at 15 modes, see :func:`~workbench.mpc.condensing.condensed_bytes`).
+CROSS_CHECK_BYTES = 16 * 2**20
+#: Largest violation of a constraint, relative to the scale of the state and of its
+#: bound, of a plan returned as optimal by a CVXPY solver (:meth:`MMPCProblem._plan_check`).
+PLAN_TOLERANCE = 1e-6
+#: Statuses after which the certified solve decides (see the module docstring).
 UNCERTIFIED = (cp.SOLVER_ERROR, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED)
 
 
@@ -229,7 +249,7 @@ class MMPCProblem:
             result = self._solve_fast(x0, q, key, u_prev)
         else:
             result = self._solve_cvxpy(x0, q, key, u_prev)
-            if self.formulation == "condensed" and result.status == cp.OPTIMAL:
+            if result.status == cp.OPTIMAL:
                 result = self._checked(result, x0, q, key, u_prev)
         if result.status in UNCERTIFIED and self._certifier is not None:
             result = self._certified(x0, q, u_prev)
@@ -260,21 +280,27 @@ class MMPCProblem:
         )
 
     def _solve_cvxpy(self, x0, q, key, u_prev) -> _Result:
-        """Set the parameters and solve ``self.problem`` through CVXPY."""
-        p = self.parameters
-        p["u_prev"].value = u_prev
+        """Set the parameters and solve ``self.problem`` through CVXPY, in scaled units.
+
+        The parameters get the values of the problem in units of :func:`solver_scale`;
+        after the solve the parameters, variables and multipliers are put back in the
+        problem's own units, the plan is checked (:meth:`_plan_check`) against the
+        state's scale :func:`problem_scale`, and its cost recomputed.
+        """
+        s = solver_scale(self._scale(x0, u_prev), self._bounds())
         if self.formulation == "sparse":
-            p["x0"].value = x0
             Bd = self.model.B(q)
             for b, Bk in zip(self.block_slices, self.B_blocks, strict=True):
                 Bk.value = Bd[:, b]
-        else:
+        self._set_parameters(x0, u_prev, s)
+        if self.formulation == "condensed":
             data = self._path(q, key)["data"]
-            values = data.cvxpy_values(x0, u_prev)
+            values = data.cvxpy_values(x0 / s, u_prev / s)
             if not all_finite(*values.values()):
+                self._set_parameters(x0, u_prev, 1.0)
                 return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
             for name, value in values.items():
-                p[name].value = value
+                self.parameters[name].value = value
         self._error = ""
         try:
             self.problem.solve(
@@ -286,6 +312,7 @@ class MMPCProblem:
             status = str(self.problem.status)
         except Exception as err:  # a solver or its interface failed: report, don't crash
             status, self._error = cp.SOLVER_ERROR, f"{type(err).__name__}: {err}"
+        self._unscale(x0, u_prev, s, values if self.formulation == "condensed" else None)
         stats = self.problem.solver_stats
         t = getattr(stats, "solve_time", None) if stats is not None else None
         solver_time = float(t) if t is not None else math.nan
@@ -299,8 +326,82 @@ class MMPCProblem:
             x = np.array(self.variables["x"].value, dtype=float)
         else:
             c = np.array(self.variables["c"].value, dtype=float)
-            u, x = values["t"] + data.pred.T @ c, data.pred.predict(x0, c)
-        return _Result(status, u, x, slack, float(self.problem.value), solver_time)
+            u = data.pred.Ux @ x0 + data.pred.T @ c
+            x = data.pred.predict(x0, c)
+        return self._plan_check(
+            _Result(status, u, x, slack, self._plan_cost(u, x, slack, u_prev), solver_time),
+            x0, q, u_prev, self._size(x0, u_prev),
+        )  # fmt: skip
+
+    def _set_parameters(self, x0, u_prev, s: float) -> None:
+        """The parameter values of the problem in units of ``s``; ``s = 1`` sets the
+        problem's own values."""
+        p = self.parameters
+        p["u_prev"].value = u_prev / s
+        if self.formulation == "sparse":
+            p["x0"].value = x0 / s
+        if "slack_weight" in p:  # ρ ε: ε scales with s and the cost with s²
+            p["slack_weight"].value = self.slack_weight / s
+        for name, pair in (("u", self.u_bounds), ("x", self.x_bounds)):
+            for side, value in zip(("min", "max"), pair or (), strict=False):
+                if f"{name}_{side}" in p:
+                    p[f"{name}_{side}"].value = value / s
+        if "du_max" in p:
+            p["du_max"].value = self.du_max / s
+
+    def _unscale(self, x0, u_prev, s: float, values) -> None:
+        """After a scaled solve: the parameters, variables, multipliers and value of
+        ``self.problem`` back in the problem's own units (exact: s is a power of two).
+
+        A multiplier scales with :math:`s`: the Lagrangian of the scaled problem is that
+        of the problem over :math:`s^2`, and its constraints are over :math:`s`.
+        """
+        if s == 1.0:
+            return
+        self._set_parameters(x0, u_prev, 1.0)
+        if values is not None:  # condensed: the parameters linear in (x0, u_prev)
+            for name in ("g", "t", "h", "e"):
+                if name in values:
+                    self.parameters[name].value = values[name] * s
+        for v in self.problem.variables():
+            if v.value is not None:
+                v.value = v.value * s
+        for constraint in self.problem.constraints:
+            for dual in constraint.dual_variables:
+                if dual.value is not None:
+                    dual.value = dual.value * s
+        if self.problem.value is not None and math.isfinite(self.problem.value):
+            # CVXPY keeps the optimal value in `_value` and has no setter for it
+            self.problem._value = self.problem.value * (s * s)
+
+    def _plan_cost(self, u, x, slack, u_prev) -> float:
+        r"""The cost (26) of the plan ``u`` with states ``x``, recomputed from the plan
+        as a sum of nonnegative terms, as :func:`~workbench.mpc.sparse.sparse_mmpc`
+        writes it."""
+        N = self.horizon
+        xc = x[self.cost_rows, :N]
+        stage = float(np.sum(xc * xc)) + float(self.terminal @ (x[:, N] * x[:, N]))
+        du = np.diff(u, prepend=u_prev, append=0.0)
+        cost = self.Q * stage + self.R * float(u @ u) + self.du_weight * float(du @ du)
+        if self.soft and self.x_bounds is not None:
+            cost += self.slack_weight * float(slack.sum())
+            cost += self.slack_quadratic_weight * float(slack @ slack)
+        return cost
+
+    def _plan_check(self, r: _Result, x0, q, u_prev, s: float) -> _Result:
+        r"""``r`` if its plan meets every constraint to :data:`PLAN_TOLERANCE` relative to
+        the scale, else a solver error (then the certified solve decides).
+
+        See :func:`~workbench.mpc.checks.plan_violation`; ``s`` is :func:`state_size`.
+        """
+        violation = checks.plan_violation(self, x0, q, u_prev, r.u, r.x, r.slack, s)
+        if violation <= PLAN_TOLERANCE:
+            return r
+        return _Result(
+            cp.SOLVER_ERROR, solver_time=r.solver_time,
+            note=f"{self.solver} returned a plan that violates its constraints by "
+            f"{violation:.1e} relative to the problem's scale",
+        )  # fmt: skip
 
     def _solve_fast(self, x0, q, key, u_prev) -> _Result:
         r"""The dense QP straight to DAQP, accepted only with a KKT certificate.
@@ -317,7 +418,9 @@ class MMPCProblem:
     def _fast_plan(self, x0, q, key, u_prev) -> _Result:
         entry = self._path(q, key)
         data = entry["data"]
-        f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds())
+        s = self._scale(x0, u_prev)
+        # the QP in units of s: ẑ = z / s, f / s, bounds / s, const / s² (see mmpc_fast)
+        f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds(), s)
         if not finite:
             return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
         if entry.get("daqp") is None:
@@ -329,16 +432,17 @@ class MMPCProblem:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
         nz, N = data.nz, self.horizon
         Hz, Az, Tc = data.products(z)  # a non-finite number fails the check
-        cost = float(0.5 * (z @ Hz) + f @ z + const)
         rows = np.concatenate([z, Az])
         ATlam = data.transposed_product(lam[nz:])
-        if not certify(data.H, f, data.A, lo, hi, z, lam, cost, Hz, rows, ATlam).ok:
-            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
-        c = z[:N]
-        slack = np.maximum(z[N:], 0.0) if data.soft else np.zeros(N)
+        c = z[:N] * s
+        slack = np.maximum(z[N:], 0.0) * s if data.soft else np.zeros(N)
         pred = data.pred
         u = pred.Ux @ x0
-        u += Tc
+        u += Tc * s
+        cost = data.plan_cost(x0, c, slack, u, u_prev)  # from the plan, no cancellation
+        scaled_cost = cost / (s * s)
+        if not certify(data.H, f, data.A, lo, hi, z, lam, scaled_cost, Hz, rows, ATlam).ok:
+            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
         # x = [Φ Γ](x0, c) from the kept state map: |x_k| <= state_gain max(|x0|, |c|)
         # and |S x_k| <= ‖S‖_1 max|x_k|, so far from overflow the states are finite and
         # are computed only if asked for (step by step, without the map: computed now)
@@ -352,20 +456,38 @@ class MMPCProblem:
         return _Result(cp.OPTIMAL, u, x, slack, cost, solver_time)
 
     def _checked(self, result: _Result, x0, q, key, u_prev) -> _Result:
-        r"""The condensed problem's answer through CVXPY, kept only if it is optimal.
+        r"""An answer through CVXPY, kept only if it is optimal.
 
         CVXPY hands back no multipliers in the QP's own form, so the check is against
         the optimum :math:`J^\star` that the fast path certifies by its KKT check: the
-        answer's cost must lie within :data:`CVXPY_COST_TOLERANCE` of it, on either
-        side (a cost below :math:`J^\star` means an infeasible point). Otherwise the
-        status is a solver error and the certified solve decides.
+        answer's cost, recomputed from its plan, must lie within
+        :data:`CVXPY_COST_TOLERANCE` of it relative to the cost, on either side (a cost
+        below :math:`J^\star` means an infeasible point); its constraints were checked
+        relative to the scale already (:meth:`_plan_check`).
+
+        * Condensed: otherwise the status is a solver error and the certified solve
+          decides.
+        * Sparse (the readable default, and the certified solve itself): an
+          interior-point solver's tolerances have absolute floors that no scaling
+          removes when the state is far below the bounds. Where the condensed data of
+          the path fits :data:`CROSS_CHECK_BYTES`, an answer that disagrees with the
+          certified optimum is replaced by that certified plan (``fallback=True``).
+          Without a certified optimum (the fast path failed its check, or the data is
+          too large) the solver's status and the plan check decide.
         """
+        sparse = self.formulation == "sparse"
+        if sparse and condensed_bytes(self.horizon, self.model.n_modes) > CROSS_CHECK_BYTES:
+            return result
         best = self._solve_fast(x0, q, key, u_prev)
-        rel, floor = CVXPY_COST_TOLERANCE
         if best.status == cp.OPTIMAL and abs(result.cost - best.cost) <= (
-            rel * abs(best.cost) + floor
+            CVXPY_COST_TOLERANCE * max(abs(best.cost), abs(result.cost))
         ):
             return result
+        if sparse:
+            if best.status != cp.OPTIMAL:
+                return result
+            self.fallbacks += 1
+            return best._replace(solver_time=result.solver_time, fallback=True)
         return _Result(
             cp.SOLVER_ERROR, solver_time=result.solver_time,
             note=f"{self.solver} through CVXPY returned cost {result.cost:.9g}, but the "
@@ -386,7 +508,8 @@ class MMPCProblem:
     def _certifier(self) -> MMPCProblem | None:
         """The sparse problem with Clarabel at tight tolerances (None if that is this one)."""
         if self.formulation == "sparse" and self.solver == "CLARABEL":
-            return None
+            if self.solver_opts == CERTIFIER_OPTS:
+                return None
         # the current weights and bounds: the arguments build_mmpc checked, as changed since
         now = {k: getattr(self, k) for k in _WEIGHTS + ("u_bounds", "x_bounds", "du_max")}
         settings = dataclasses.replace(self.settings, **now)
@@ -491,6 +614,16 @@ class MMPCProblem:
             self._paths.move_to_end(key)  # most recent last
         return entry
 
+    def _size(self, x0, u_prev: float) -> float:
+        """:func:`state_size` of this solve (``u_prev`` counts only where it enters (26):
+        with a Δu weight or limit)."""
+        du_terms = self.du_weight > 0 or self.du_max is not None
+        return state_size(x0, u_prev if du_terms else 0.0, self.u_bounds, self.x_bounds)
+
+    def _scale(self, x0, u_prev: float) -> float:
+        """:func:`problem_scale` of this solve."""
+        return _power_of_two(self._size(x0, u_prev))
+
     @cached_property
     def _S(self) -> np.ndarray:
         return self.model.point_functional(self.constraint_point)
@@ -511,6 +644,59 @@ class MMPCProblem:
 
     def _hint(self, q: np.ndarray, status: str, note: str = "") -> str:
         return checks.hint(self, q, status, note)
+
+
+def state_size(x0, u_prev: float, u_bounds, x_bounds) -> float:
+    r"""The size of one solve, what its checks are relative to:
+
+    .. math::
+
+        \max\big(\|x_0\|_\infty,\ |u_{prev}|,\ \text{the distance of 0 from the
+        bounds}\big),
+
+    or 1 when that is 0.
+    """
+    size = max(float(np.abs(x0).max()), abs(float(u_prev)))
+    for pair in (u_bounds, x_bounds):
+        if pair is not None:
+            low, high = pair
+            size = max(
+                size, low if math.isfinite(low) else 0.0, -high if math.isfinite(high) else 0.0
+            )
+    return size if 0.0 < size < math.inf else 1.0
+
+
+def problem_scale(x0, u_prev: float, u_bounds, x_bounds) -> float:
+    """The unit :math:`s` of the fast path: the power of two nearest above
+    :func:`state_size`. In units of :math:`s` the state is at most 1, and a bound that
+    excludes a zero plan is at most 1 too; a power of two, so that dividing by it and
+    multiplying back is exact."""
+    return _power_of_two(state_size(x0, u_prev, u_bounds, x_bounds))
+
+
+def solver_scale(state_scale: float, bounds: dict) -> float:
+    r"""The unit of a solve through CVXPY: the power of two nearest above the largest of
+    ``state_scale`` and the finite bounds (``u_bounds``, ``x_bounds``, ``du_max``).
+
+    An interior-point solver such as Clarabel measures its residuals relative to
+    :math:`\max(1, \|b\|_\infty + \dots)`, where :math:`b` holds the bounds. In these
+    units that floor is the problem's own scale: bounds of the state's size (a tight
+    constraint at a small state) are no longer measured against 1, and bounds far above
+    the state are not blown up by the state's scale (which makes the solver stop
+    early). What is left of the floors (a state far below the bounds) the cross-check
+    of :meth:`MMPCProblem._checked` catches.
+    """
+    sizes = [abs(v) for v in (*(bounds["u_bounds"] or ()), *(bounds["x_bounds"] or ()))]
+    if bounds["du_max"] is not None:
+        sizes.append(bounds["du_max"])
+    return _power_of_two(max([state_scale] + [v for v in sizes if v < math.inf]))
+
+
+def _power_of_two(size: float) -> float:
+    if not (0.0 < size < math.inf):
+        return 1.0
+    _, exponent = math.frexp(size)  # size = m 2^e, 1/2 <= m < 1
+    return math.ldexp(1.0, min(max(exponent, -1000), 1000))
 
 
 #: States below this bound in magnitude are finite with margin (see ``_solve_fast``).
