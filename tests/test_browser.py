@@ -173,6 +173,25 @@ def _browser(pw):
     )
 
 
+# First, while no Voilà kernel runs: the module's Voilà server (and notebook 03's kernel,
+# which goes on running the notebook) is stopped only after the module's last test.
+def test_readme_html_export_works_offline_in_chromium(tmp_path_factory):
+    page = readme_html_page(tmp_path_factory)
+    (report,) = offline_browser.inspect_pages([page])
+    # What the page must show, counted in the JSON of the notebook the export executed
+    # (saved by the export itself, executed_notebooks.py), independently of the browser.
+    nb, _ = executed(ROOT / "notebooks" / f"{page.stem}.ipynb", tmp_path_factory)
+    want = offline_browser.expected(nb)
+
+    assert report["requests"] == [], f"the page asked the network for {report['requests']}"
+    assert report["blank"] == [], f"blank outputs: {report['blank']}"
+    assert want["panels"] >= 1 and want["images"] > want["panels"]
+    assert report["images"] == report["loaded"] == want["images"], (report, want)
+    assert report["math_errors"] == 0, "MathJax reports TeX errors"
+    assert report["raw_tex"] == [], f"TeX left untypeset: {report['raw_tex']}"
+    assert report["math"] == want["math"] > 0, (report["math"], want["math"])
+
+
 def test_moving_a_slider_changes_the_number_and_the_figure(voila_server):
     from playwright.sync_api import sync_playwright
 
@@ -238,20 +257,3 @@ def test_voila_renders_notebook_03_progressively(voila_server):
     assert "Progressive rendering is activated" in log.read_text()
     # the first output is the first code cell's first printed line, not a later one
     assert text.startswith(f"{N_MODES} modes"), text
-
-
-def test_readme_html_export_works_offline_in_chromium(tmp_path_factory):
-    page = readme_html_page(tmp_path_factory)
-    (report,) = offline_browser.inspect_pages([page])
-    # What the page must show, counted in the JSON of the notebook the export executed
-    # (saved by the export itself, executed_notebooks.py), independently of the browser.
-    nb, _ = executed(ROOT / "notebooks" / f"{page.stem}.ipynb", tmp_path_factory)
-    want = offline_browser.expected(nb)
-
-    assert report["requests"] == [], f"the page asked the network for {report['requests']}"
-    assert report["blank"] == [], f"blank outputs: {report['blank']}"
-    assert want["panels"] >= 1 and want["images"] > want["panels"]
-    assert report["images"] == report["loaded"] == want["images"], (report, want)
-    assert report["math_errors"] == 0, "MathJax reports TeX errors"
-    assert report["raw_tex"] == [], f"TeX left untypeset: {report['raw_tex']}"
-    assert report["math"] == want["math"] > 0, (report["math"], want["math"])
