@@ -18,6 +18,14 @@
 5. puts the wheel into the autograder zip where both containers find it before they
    create the grading environment (:func:`place_wheel`).
 
+**Each student's own numbers.** An assignment with a ``variants.toml`` (see
+:mod:`variants`) gets them checked first: a sample of variants must be well posed, or
+the build stops naming the field. The zip then carries ``variants/`` (the ranges, the
+master's ``scenario.toml`` and :mod:`variants`), and its ``run_otter.py`` writes the
+submitter's own ``scenario.toml`` on Gradescope before grading. With ``--roster
+roster.csv`` the build also writes ``DIST/students/<id>/``: the student folder with that
+student's ``scenario.toml`` and the id in the notebook.
+
 The zip's ``environment.yml`` then holds otter-grader, the pins and the wheel, so
 ``otter grade`` (Docker) and Gradescope can build a grading image without this
 repository. Students get the wheel and ``student-requirements.txt`` in their folder.
@@ -50,6 +58,8 @@ import tempfile
 import tomllib
 import zipfile
 from pathlib import Path
+
+import variants  # assignments/variants.py, beside this file
 
 ROOT = Path(__file__).resolve().parents[1]
 ASSIGNMENTS = ROOT / "assignments"
@@ -113,14 +123,27 @@ def write_requirements(folder: Path, wheel: Path) -> None:
     )
 
 
-def build(folder: str, dist: Path, wheel: Path | None = None, run_tests: bool = True) -> None:
+def build(
+    folder: str,
+    dist: Path,
+    wheel: Path | None = None,
+    run_tests: bool = True,
+    roster: dict[str, str] | None = None,
+) -> None:
     """Build one assignment into ``dist``; ``wheel``: a workbench wheel built already.
 
     ``run_tests=False`` skips otter's own grading of the solutions (``--no-run-tests``),
-    for callers that grade them with ``grade.py`` themselves (the test suite).
+    for callers that grade them with ``grade.py`` themselves (the test suite). ``roster``
+    (``variants.read_roster``): also write each student's folder.
     """
     if folder not in MASTERS:
         raise SystemExit(f"unknown assignment {folder!r}; choose one of {sorted(MASTERS)}")
+    # every variant well posed, before the first file is written
+    specs = variants.load_specs(ASSIGNMENTS / folder)
+    if specs:
+        variants.check_well_posed(ASSIGNMENTS / folder, folder, specs)
+    elif roster:
+        raise ValueError(f"--roster: {folder} declares no {variants.VARIANTS_FILE}")
     dist = Path(dist).resolve()
     dist.mkdir(parents=True, exist_ok=True)
     # the master and its files, staged under dist: the repository is never written
@@ -136,6 +159,10 @@ def build(folder: str, dist: Path, wheel: Path | None = None, run_tests: bool = 
         assign(here / MASTERS[folder], dist, run_tests)
         for zip_path in (dist / "autograder").glob("*-autograder_*.zip"):
             place_wheel(zip_path, wheel)
+            if specs:
+                place_variants(zip_path, here)
+    if roster:
+        student_folders(dist, folder, specs, roster)
 
 
 def assign(master: Path, dist: Path, run_tests: bool) -> None:
@@ -168,12 +195,107 @@ def place_wheel(zip_path: Path, wheel: Path) -> None:
     os.replace(tmp, zip_path)
 
 
+#: What the zip's ``run_otter.py`` runs first, on Gradescope: the submitter's scenario.
+RUN_VARIANT = """\
+# Each student's own numbers (added by assignments/build.py): the submitter's scenario.toml
+import sys as _sys
+
+_sys.path.insert(0, "/autograder/source/variants")
+import variants as _variants  # noqa: E402
+
+_variants.apply_from_metadata("/autograder")
+"""
+
+
+def place_variants(zip_path: Path, source: Path) -> None:
+    """Add ``variants/`` to the zip and make its ``run_otter.py`` apply the submitter's.
+
+    ``variants/`` holds ``variants.toml``, the master's ``scenario.toml`` and
+    ``variants.py``. Outside ``files/``: otter copies ``files/`` to the submission, and
+    the student never needs these. The zip is replaced whole.
+    """
+    extra = {
+        f"variants/{variants.VARIANTS_FILE}": (source / variants.VARIANTS_FILE).read_bytes(),
+        "variants/scenario.toml": (source / "scenario.toml").read_bytes(),
+        "variants/variants.py": (ASSIGNMENTS / "variants.py").read_bytes(),
+    }
+    tmp = zip_path.with_name(f".{zip_path.name}.tmp")
+    with zipfile.ZipFile(zip_path) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "run_otter.py":
+                head, sep, main = data.decode("utf-8").partition('if __name__ == "__main__":')
+                if not sep:
+                    raise RuntimeError("otter's run_otter.py has no __main__ block")
+                data = (head + sep + "\n" + _indent(RUN_VARIANT) + main).encode("utf-8")
+            dst.writestr(info, data)
+        for name, data in extra.items():
+            dst.writestr(name, data)
+    os.replace(tmp, zip_path)
+
+
+def _indent(text: str) -> str:
+    return "".join(f"    {line}" if line.strip() else line for line in text.splitlines(True))
+
+
+def student_folders(dist: Path, folder: str, specs: dict, roster: dict[str, str]) -> Path:
+    """``dist/students/<id>/`` for every id of the roster: the student folder, their numbers.
+
+    Each holds the files of ``dist/student``, with that student's ``scenario.toml``, and
+    a notebook that names the id (in its metadata, ``workbench.student_id``, which the
+    grader compares with the roster) and shows the student's numbers in a cell after its
+    title. Written to a temporary folder, then renamed: whole or absent.
+    """
+    import nbformat
+
+    student = dist / "student"
+    master_nb = student / MASTERS[folder]
+    master_scenario = (student / "scenario.toml").read_text(encoding="utf-8")
+    target = dist / "students"
+    tmp = Path(tempfile.mkdtemp(prefix=".students-", dir=dist))
+    try:
+        for sid in roster.values():
+            values = variants.draw(specs, folder, sid)
+            out = tmp / sid
+            shutil.copytree(student, out)
+            text = variants.scenario_text(master_scenario, values, sid)
+            (out / "scenario.toml").write_text(text, encoding="utf-8")
+            nb = nbformat.read(master_nb, as_version=4)
+            nb.metadata["workbench"] = {"student_id": sid, "assignment": folder}
+            listed = ", ".join(f"`{k} = {v!r}`" for k, v in values.items())
+            cell = nbformat.v4.new_markdown_cell(
+                f"**Your own numbers** (student id `{sid}`): {listed}. They are in "
+                "`scenario.toml`, which the notebook reads; every other field is the one "
+                "the assignment states. Classmates have other numbers, and the grader "
+                "checks your answers against yours."
+            )
+            title = next(i for i, c in enumerate(nb.cells) if c.cell_type == "markdown")
+            nb.cells.insert(title + 1, cell)  # right after the assignment's title
+            nbformat.write(nb, out / MASTERS[folder])
+        if target.exists():
+            shutil.rmtree(target)
+        os.replace(tmp, target)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return target
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", help="the assignment folder under assignments/, e.g. a_dmoc")
     parser.add_argument("dist", type=Path, help="where otter assign writes the versions")
+    parser.add_argument(
+        "--roster",
+        type=Path,
+        help="a CSV with a column 'id' (and optionally 'file'): also write each student's "
+        "folder, DIST/students/<id>/, with their own numbers (default: none)",
+    )
     args = parser.parse_args(argv)
-    build(args.folder, args.dist)
+    try:
+        roster = variants.read_roster(args.roster) if args.roster else None
+        build(args.folder, args.dist, roster=roster)
+    except ValueError as err:
+        parser.exit(2, f"build.py: error: {err}\n")
     return 0
 
 
