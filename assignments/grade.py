@@ -62,12 +62,14 @@ import threading
 import time
 import zipfile
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import cgroups  # noqa: E402  (this folder, on the path just above)
 import sandbox  # noqa: E402
+import variants  # noqa: E402
 from tamper import suspicious_source  # noqa: E402
 
 CHILD = Path(__file__).resolve().parent / "grade_child.py"
@@ -83,6 +85,8 @@ MAX_DETAIL = 80  # characters of the detail of an error cause
 #: the flag of a ``timeout`` row where no cgroup held the other children to their share
 UNFAIR_TIMEOUT = "timeout beside other submissions without a CPU share: re-grade alone"
 FIXED = ("total", "possible", "error", "isolation", "flags", "log")
+#: characters of one public test's message in a feedback file, and its lines
+MAX_FEEDBACK_MESSAGE, MAX_FEEDBACK_LINES = 1500, 30
 
 #: ``error`` of a child that timed out after using all of its CPU share to the end
 TIMEOUT_AT_SHARE = "timeout (used all its CPU share)"
@@ -96,6 +100,7 @@ CAUSES = (
     "tampered",
     "wrong assignment",
     "unreadable",
+    "not on the roster",
     "grader:",
 )
 
@@ -104,12 +109,31 @@ class Unreadable(Exception):
     """A submitted file that is not graded; its message is a detail for the error column."""
 
 
+@dataclass(frozen=True)
+class Case:
+    """One test of a question, as the zip's test file declares it (read, not executed).
+
+    ``otter_name`` is otter's name of the test (its ``name=``, else ``"q1 - 2"``),
+    ``recheck_name`` the fresh re-check's (its ``name=``, else the function's name);
+    ``failure_message`` is the test's own ``failure_message=`` (the instructor's words
+    for students), if any.
+    """
+
+    otter_name: str
+    recheck_name: str
+    function: str
+    hidden: bool
+    failure_message: str | None
+
+
 class Autograder:
     """What the grader needs from the autograder zip, read once, in memory.
 
     ``tests`` and ``files`` map names to bytes; ``points`` maps each question to its
-    points possible, read from the test files without executing them; ``export`` lists
-    the variables the tests take as arguments.
+    points possible, read from the test files without executing them; ``cases`` maps
+    each question to its tests (:class:`Case`); ``export`` lists the variables the
+    tests take as arguments. ``specs`` and ``master_scenario`` are the zip's
+    ``variants/`` (:func:`build.place_variants`), empty and None without.
     """
 
     def __init__(self, path: Path):
@@ -117,7 +141,8 @@ class Autograder:
             infos = {i.filename: i for i in zf.infolist() if not i.is_dir()}
             if any(i.file_size > MAX_FILE for i in infos.values()):
                 raise SystemExit(f"{path}: a member is larger than {MAX_FILE} bytes")
-            read = {n: zf.read(n) for n in infos if n.startswith(("tests/", "files/"))}
+            prefixes = ("tests/", "files/", "variants/")
+            read = {n: zf.read(n) for n in infos if n.startswith(prefixes)}
             has_config = "otter_config.json" in infos
             config = json.loads(zf.read("otter_config.json")) if has_config else {}
         self.assignment = config.get("assignment_name")
@@ -129,14 +154,35 @@ class Autograder:
         }
         if not self.tests:
             raise SystemExit(f"{path} holds no tests/*.py: not an otter autograder zip")
-        self.points, names = {}, set()
+        self.points, self.cases, names = {}, {}, set()
         for name, source in self.tests.items():
             tree = ast.parse(source)
             self.points[Path(name).stem] = _test_points(tree)
+            self.cases[Path(name).stem] = _test_cases(tree, Path(name).stem)
             for node in ast.walk(tree):
                 if isinstance(node, ast.FunctionDef) and node.name.startswith("test"):
                     names.update(a.arg for a in node.args.args)
         self.export = sorted(names)
+        self.specs: dict = {}
+        self.master_scenario: str | None = None
+        toml = read.get(f"variants/{variants.VARIANTS_FILE}")
+        if toml is not None and "variants/scenario.toml" in read:
+            try:
+                self.specs = variants.parse_specs(toml.decode("utf-8"), variants.VARIANTS_FILE)
+            except (ValueError, UnicodeDecodeError) as err:
+                raise SystemExit(f"{path}: its variants/ cannot be read: {err}") from None
+            self.master_scenario = read["variants/scenario.toml"].decode("utf-8")
+
+    def scenario_of(self, student_id: str | None) -> bytes | None:
+        """The ``scenario.toml`` of a student (their own numbers), or None: the zip's own.
+
+        None without an id or for an assignment whose zip carries no ``variants/``.
+        """
+        if student_id is None or not self.specs:
+            return None
+        values = variants.draw(self.specs, self.assignment, student_id)
+        text = variants.scenario_text(self.master_scenario, values, student_id)
+        return text.encode("utf-8")
 
     def populate(self, work: Path) -> tuple[str, ...]:
         """Write the tests and files into ``work/submission``; the paths to keep read-only."""
@@ -147,6 +193,36 @@ class Autograder:
         for name, data in self.files.items():
             (sub / name).write_bytes(data)
         return ("submission/tests", *(f"submission/{n}" for n in self.files))
+
+
+def _test_cases(tree: ast.Module, stem: str) -> list[Case]:
+    """The tests of one test file, in otter's order (its ``@test_case`` functions)."""
+    question = stem
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id == "name" for t in node.targets
+        ):
+            question = str(ast.literal_eval(node.value))
+    cases = []
+    for node in tree.body:
+        if not isinstance(node, ast.FunctionDef):
+            continue
+        for deco in node.decorator_list:
+            if isinstance(deco, ast.Call) and getattr(deco.func, "id", None) == "test_case":
+                kw = {k.arg: k.value for k in deco.keywords if k.arg}
+                given = ast.literal_eval(kw["name"]) if "name" in kw else None
+                hidden = bool(ast.literal_eval(kw["hidden"])) if "hidden" in kw else False
+                message = kw.get("failure_message")
+                cases.append(
+                    Case(
+                        otter_name=given or f"{question} - {len(cases) + 1}",
+                        recheck_name=given or node.name,
+                        function=node.name,
+                        hidden=hidden,
+                        failure_message=ast.literal_eval(message) if message else None,
+                    )
+                )
+    return cases
 
 
 def _test_points(tree: ast.Module) -> float:
@@ -426,12 +502,14 @@ class Grader:
         and at most ``MAX_LOG`` bytes; the row itself holds only the grader's words.
         """
         notes: list[str] = []
+        info: dict = {}
         try:
-            row = self._grade(path, notes)
+            row = self._grade(path, notes, info)
         except KeyboardInterrupt:
             raise
         except Exception as exc:  # a fault of the grader's machine (disk full, ...)
             row = {"file": safe_name(path.name), "isolation": self.mode, "flags": ""}
+            row["student_id"] = info.get("student_id") or ""
             notes.append(f"grader: {exc!r}")
             row = self._failed(row, f"grader: {detail(type(exc).__name__)}")
         if row.get("error") and row["error"].startswith("timeout") and not self._fair():
@@ -440,6 +518,13 @@ class Grader:
             flags.append(UNFAIR_TIMEOUT)
             row["flags"] = "; ".join(flags)
         row["log"] = self._write_log(path, row, notes) if (row["error"] or row["flags"]) else ""
+        folder = getattr(self.args, "feedback", None)
+        if folder is not None:
+            text = feedback_text(self.ag, row, info)
+            try:
+                write_atomic(folder / feedback_name(path.name), text.encode("utf-8"))
+            except OSError as exc:
+                print(f"could not write the feedback of {row['file']} ({exc})", file=sys.stderr)
         return row
 
     def _fair(self) -> bool:
@@ -468,17 +553,30 @@ class Grader:
             return ""
         return f"{folder.name}/{name}"
 
-    def _grade(self, path: Path, notes: list[str] | None = None) -> dict:
+    def _grade(self, path: Path, notes: list[str] | None = None, info: dict | None = None) -> dict:
         notes = [] if notes is None else notes
+        info = {} if info is None else info
         row = {"file": safe_name(path.name), "isolation": self.mode, "flags": ""}
+        roster = getattr(self.args, "roster", None)  # file name -> id, from the instructor
+        student_id = None if roster is None else roster.get(path.name)
+        row["student_id"] = info["student_id"] = student_id or ""
+        if roster is not None and student_id is None:
+            return self._failed(row, "not on the roster")
         try:
             nb_name, nb_bytes = submission_notebook(path)
         except Unreadable as exc:
             return self._failed(row, f"unreadable ({detail(str(exc))})")
         flags = suspicious_source(nb_bytes)
+        declared = declared_id(nb_bytes)
+        if student_id is not None and declared is not None and declared != student_id:
+            # graded with the roster's numbers all the same; the submission's word is shown
+            # only if it is a plain id (variants.check_id), so the table stays safe
+            flags.append(f"declared id {declared}, roster id {student_id}")
+        scenario_of = getattr(self.ag, "scenario_of", None)
+        scenario = scenario_of(student_id) if scenario_of is not None else None
 
         def fill_grade(work: Path) -> tuple[str, ...]:
-            protected = self.ag.populate(work)
+            protected = self._populate(work, scenario)
             (work / "submission" / nb_name).write_bytes(nb_bytes)
             return protected
 
@@ -488,10 +586,11 @@ class Grader:
             if scores is None:
                 row["flags"] = "; ".join(flags)
                 return self._failed(row, cause)
+            info["kernel"], info["messages"] = _passed(result), _messages(result)
             re_scores, re_cause = (
                 (None, None)
                 if self.args.no_recheck
-                else self._recheck(work, _passed(result), notes)
+                else self._recheck(work, _passed(result), notes, scenario, info)
             )
         finally:
             shutil.rmtree(work.parent, ignore_errors=True)
@@ -551,8 +650,24 @@ class Grader:
         )
         return scores, None
 
+    def _populate(self, work: Path, scenario: bytes | None) -> tuple[str, ...]:
+        """The zip's tests and files in ``work``, and the student's own ``scenario.toml``.
+
+        ``scenario`` (:meth:`Autograder.scenario_of`) replaces the zip's master copy.
+        """
+        protected = self.ag.populate(work)
+        if scenario is None:
+            return protected
+        (work / "submission" / "scenario.toml").write_bytes(scenario)
+        return tuple(dict.fromkeys((*protected, "submission/scenario.toml")))
+
     def _recheck(
-        self, graded: Path, passed: dict, notes: list[str] | None = None
+        self,
+        graded: Path,
+        passed: dict,
+        notes: list[str] | None = None,
+        scenario: bytes | None = None,
+        info: dict | None = None,
     ) -> tuple[dict | None, str | None]:
         """Scores of the variables the grade child exported, checked in a fresh child.
 
@@ -563,14 +678,17 @@ class Grader:
         """
 
         def fill(work: Path) -> tuple[str, ...]:
-            protected = self.ag.populate(work)
+            protected = self._populate(work, scenario)
             copy_exports(graded / "export", work / "export", self.ag.export)
             return (*protected, "export")
 
         extra = {"passed": passed, "timeout": self.args.timeout}
         result, cause, work = self.run_child("recheck", fill, extra, notes)
         try:
-            return self._validate(result, cause, notes)
+            scores, cause = self._validate(result, cause, notes)
+            if scores is not None and info is not None:
+                info["recheck"] = _passed(result)
+            return scores, cause
         finally:
             shutil.rmtree(work.parent, ignore_errors=True)
 
@@ -632,6 +750,143 @@ def _passed(result: dict) -> dict[str, dict[str, bool]]:
     return passed  # a test left out is re-checked
 
 
+def _messages(result: dict) -> dict[str, dict[str, str]]:
+    """The kernel's ``{question: {test: message}}`` of failed tests (strings only, cut)."""
+    out = {}
+    for q, entry in result["questions"].items():
+        messages = entry.get("messages")
+        if isinstance(messages, dict):
+            out[q] = {
+                str(t)[:200]: m[:MAX_FEEDBACK_MESSAGE]
+                for t, m in messages.items()
+                if isinstance(m, str)
+            }
+    return out
+
+
+def declared_id(nb_bytes: bytes) -> str | None:
+    """The id a notebook names in ``metadata.workbench.student_id``, if it is a plain id.
+
+    A value that is not a plain id (:func:`variants.check_id`) is reported as
+    ``"(not a plain id)"``; the submission's own words never reach the table.
+    """
+    try:
+        nb = json.loads(nb_bytes)
+    except (ValueError, RecursionError):
+        return None
+    meta = nb.get("metadata") if isinstance(nb, dict) else None
+    work = meta.get("workbench") if isinstance(meta, dict) else None
+    if not isinstance(work, dict) or "student_id" not in work:
+        return None
+    try:
+        return variants.check_id(work["student_id"])
+    except ValueError:
+        return "(not a plain id)"
+
+
+# -- feedback for students (--feedback) ------------------------------------------------------
+_SAFE_FILE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,150}")
+
+
+def feedback_name(name: str) -> str:
+    """The name of a submission's feedback file: ``<name>.md`` if the name is plain.
+
+    Any other name becomes its plain characters (others as ``_``, at most 100) and 16 hex
+    digits of its SHA-256, so two submissions never share a file and no name is a path.
+    Submissions end in ``.ipynb`` or ``.zip``, so the two forms never meet.
+    """
+    if _SAFE_FILE.fullmatch(name):
+        return f"{name}.md"
+    plain = re.sub(r"[^A-Za-z0-9_.-]", "_", name)[:100].lstrip(".") or "submission"
+    digest = hashlib.sha256(os.fsencode(name)).hexdigest()[:16]
+    return f"{plain}-{digest}.md"
+
+
+def md_text(text: str) -> str:
+    """``text`` as one line of Markdown that shows exactly it: no markup, no HTML."""
+    flat = "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in text)
+    return re.sub(r"([\\`*_{}\[\]()#+\-.!|<>&~=\"'$:])", r"\\\1", flat)
+
+
+def md_block(text: str) -> str:
+    """``text`` as a Markdown code block (each line indented): shown, never rendered.
+
+    Control characters are escaped, and the text is cut to ``MAX_FEEDBACK_MESSAGE``
+    characters and ``MAX_FEEDBACK_LINES`` lines.
+    """
+    text = text[:MAX_FEEDBACK_MESSAGE]
+    lines = escape(text.encode("utf-8", "surrogateescape"), keep_newlines=True).splitlines()
+    if len(lines) > MAX_FEEDBACK_LINES:
+        lines = [*lines[:MAX_FEEDBACK_LINES], "[...]"]
+    return "\n".join(f"    {line}" for line in lines)
+
+
+def sentence(function: str) -> str:
+    """A test function's name as words: ``test_gramian_of_another_bar`` -> "Gramian of ..."."""
+    words = re.sub(r"^test_?", "", function).replace("_", " ").strip() or function
+    return words[:1].upper() + words[1:]
+
+
+def feedback_text(ag: Autograder, row: dict, info: dict) -> str:
+    """The Markdown feedback of one graded row, from the grader's validated results only.
+
+    Each question's score and points; each public test passed or failed, a failed one
+    with otter's message (a code block); each hidden test passed or failed, named by a
+    sentence made from its function's name, with the test's own ``failure_message`` if
+    it declares one. A hidden test's code, its assertion message and any value it
+    computed are never written. A test passes if it passed in the kernel and in the
+    fresh re-check.
+    """
+    out = [f"# Feedback on {md_text(row['file'])}", ""]
+    if row.get("student_id"):
+        out += [f"Student id: {md_text(row['student_id'])}", ""]
+    total, possible = float(row["total"]), float(row["possible"])
+    out += [f"**Score: {total:g} of {possible:g} points.**", ""]
+    if row.get("error"):
+        out += [
+            f"Not graded: {md_text(row['error'])}. Every question scores 0; ask your instructor.",
+            "",
+        ]
+    kernel, fresh = info.get("kernel"), info.get("recheck")
+    messages = info.get("messages", {})
+    for q in sorted(ag.points):
+        score = float(row.get(q, 0) or 0)
+        out += [f"## {md_text(q)}: {score:g} of {ag.points[q]:g} points", ""]
+        if kernel is None:
+            continue
+        for i, case in enumerate(getattr(ag, "cases", {}).get(q, ()), start=1):
+            ok = kernel.get(q, {}).get(case.otter_name) is True
+            if fresh is not None and fresh.get(q, {}).get(case.recheck_name) is False:
+                ok = False
+            verdict = "passed" if ok else "failed"
+            if case.hidden:
+                out += [f"Hidden test {i}, {md_text(sentence(case.function))}: {verdict}.", ""]
+                if not ok and case.failure_message:
+                    out += [md_text(case.failure_message), ""]
+                continue
+            out += [f"Public test {i}, {md_text(sentence(case.function))}: {verdict}.", ""]
+            message = messages.get(q, {}).get(case.otter_name)
+            if not ok and message:
+                out += [md_block(message), ""]
+    out += [
+        "Public tests are the ones grader.check runs in your notebook. Hidden tests run "
+        "only at grading; their code and expected values are not shown.",
+    ]
+    return "\n".join(out) + "\n"
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` whole or not at all (a temporary name, then a rename)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def log_tail(path: Path, limit: int = MAX_LOG) -> bytes:
     """The last ``limit`` bytes of a child's log, however large the log is (never all)."""
     try:
@@ -677,8 +932,8 @@ def read_table(out: Path) -> list[dict]:
 
 def write_table(rows: list[dict], out: Path) -> None:
     """Write the table whole or not at all: to a temporary name beside it, then rename."""
-    questions = sorted({k for r in rows for k in r if k not in ("file", *FIXED)})
-    columns = ["file", *questions, *FIXED]
+    questions = sorted({k for r in rows for k in r if k not in ("file", "student_id", *FIXED)})
+    columns = ["file", "student_id", *questions, *FIXED]
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent or ".")
     try:
         with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
@@ -720,15 +975,56 @@ def _interrupt(signum, frame):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument("autograder", type=Path, help="the autograder zip from otter assign")
     parser.add_argument("submissions", type=Path, help="a folder of submissions, or one file")
-    parser.add_argument("-o", "--output", type=Path, default=Path("grades.csv"))
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=Path("grades.csv"),
+        help="the grade table (CSV); an existing one is resumed",
+    )
     parser.add_argument("--timeout", type=float, default=600, help="seconds per submission")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="in parallel")
-    parser.add_argument("--memory", type=float, default=4, help="GiB of address space")
-    parser.add_argument("--no-recheck", action="store_true", help="skip the fresh re-check")
+    parser.add_argument(
+        "--jobs", type=int, default=os.cpu_count() or 1, help="submissions graded at once"
+    )
+    parser.add_argument("--memory", type=float, default=4, help="GiB of address space per child")
+    parser.add_argument(
+        "--no-recheck",
+        action="store_true",
+        help="skip the fresh re-check (then the kernel's scores count as they are)",
+    )
+    parser.add_argument(
+        "--roster",
+        type=Path,
+        default=None,
+        help="a CSV with a column 'id' and optionally 'file' (default <id>.ipynb): each "
+        "submission is graded with that student's own numbers, and one that is not on it "
+        "is not graded; without it, every submission gets the master's scenario",
+    )
+    parser.add_argument(
+        "--feedback",
+        type=Path,
+        default=None,
+        help="a folder for one Markdown feedback file per submission (created if needed; "
+        "its parent must exist); without it, no feedback is written",
+    )
     args = parser.parse_args(argv)
+    if args.roster is not None:
+        try:
+            args.roster = variants.read_roster(args.roster)
+        except ValueError as err:
+            parser.exit(2, f"grade.py: error: {err}\n")
+    if args.feedback is not None:
+        args.feedback = args.feedback.resolve()
+        if args.feedback.exists() and not args.feedback.is_dir():
+            parser.error(f"--feedback {args.feedback} exists and is not a folder")
+        if not args.feedback.parent.is_dir():
+            parser.error(f"--feedback: the folder of {args.feedback} does not exist")
     if not args.autograder.is_file():
         parser.error(f"autograder zip {args.autograder} does not exist")
     if args.timeout <= 0 or args.jobs < 1 or args.memory <= 0:
@@ -745,6 +1041,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.output.parent.is_dir():
         parser.error(f"the folder of {args.output} does not exist")
     ag = Autograder(args.autograder)
+    if args.feedback is not None:
+        args.feedback.mkdir(exist_ok=True)
     # a row that failed for a fault of the grader's machine (disk full, ...) is graded again
     rows = [r for r in read_table(args.output) if not r.get("error", "").startswith("grader:")]
     done = {r["file"] for r in rows}
@@ -783,6 +1081,20 @@ def main(argv: list[str] | None = None) -> int:
                     "and the re-check imports from it",
                     flush=True,
                 )
+        if ag.specs and args.roster is None:
+            print(
+                "no --roster: every submission is graded with the master's scenario.toml, "
+                "not its student's own numbers",
+                flush=True,
+            )
+        elif args.roster is not None:
+            fields = ", ".join(ag.specs) if ag.specs else "none (the zip has no variants/)"
+            missing = sum(1 for p in todo if p.name not in args.roster)
+            print(
+                f"roster: {len(args.roster)} students; own numbers: {fields}; "
+                f"{missing} submission(s) not on it",
+                flush=True,
+            )
         started = time.monotonic()
         pool = concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs)
         try:

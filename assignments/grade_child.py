@@ -61,14 +61,29 @@ del __export_for_recheck
 """
 
 
+#: characters of a failed test's message handed back (the grader cuts it further)
+MAX_MESSAGE = 4000
+
+
 def _scores_of(test_files) -> dict:
-    """``{question: {"score", "possible", "tests": {test: passed}}}`` of otter's test files."""
+    """``{question: {"score", "possible", "tests", "messages"}}`` of otter's test files.
+
+    ``tests`` maps otter's name of each test to whether it passed; ``messages`` maps
+    each failed test's name to otter's message (the failure output), cut short. The
+    grader shows a message only for a public test (``--feedback``).
+    """
     out = {}
     for tf in test_files:
+        results = tf.test_case_results
         out[tf.name] = {
             "score": float(tf.score),
             "possible": float(tf.possible),
-            "tests": {r.test_case.name: bool(r.passed) for r in tf.test_case_results},
+            "tests": {r.test_case.name: bool(r.passed) for r in results},
+            "messages": {
+                r.test_case.name: str(r.message or "")[:MAX_MESSAGE]
+                for r in results
+                if not r.passed
+            },
         }
     return out
 

@@ -69,10 +69,19 @@ def load_specs(folder: str | Path) -> dict[str, Spec]:
     path = Path(folder) / VARIANTS_FILE
     if not path.is_file():
         return {}
+    return parse_specs(path.read_text(encoding="utf-8"), str(path))
+
+
+def parse_specs(text: str, where: str = VARIANTS_FILE) -> dict[str, Spec]:
+    """The variants declared by the text of a ``variants.toml`` (see :func:`load_specs`).
+
+    ``where`` names the file in messages. The grader reads the text from the zip.
+    """
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"{path}: not a valid TOML file: {err}") from None
+        raise ValueError(f"{where}: not a valid TOML file: {err}") from None
+    path = Path(where)
     import workbench as wb
 
     known = set(wb.Scenario.__dataclass_fields__)
