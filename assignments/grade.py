@@ -2,6 +2,7 @@
 
     python assignments/grade.py AUTOGRADER_ZIP SUBMISSIONS [-o grades.csv]
         [--timeout SECONDS] [--jobs N] [--memory GIB] [--no-recheck]
+        [--roster ROSTER_CSV] [--feedback DIR]
 
 ``AUTOGRADER_ZIP`` is the zip file that ``otter assign`` wrote into ``<dist>/autograder/``.
 ``SUBMISSIONS`` is a folder of submitted notebooks (``*.ipynb``, or the ``*.zip`` files of
@@ -33,6 +34,15 @@ zip's directory is checked before it is read. File names are stored and printed
 escaped (``safe_name``). The table is rewritten atomically after every row, and a
 grader that was stopped resumes from it: rows already in the table are not graded
 again.
+
+With ``--roster`` (:func:`variants.read_roster`), each submission's student id comes
+from the roster, never from the submission; for a zip with ``variants/`` the grader
+writes that student's ``scenario.toml`` (:meth:`Autograder.scenario_of`) where the
+submission is graded and re-checked. A notebook that declares another id
+(``metadata.workbench.student_id``) is graded as the roster's and flagged; a file the
+roster does not name is a row ``not on the roster``. With ``--feedback DIR``, one
+Markdown file per submission for its student (:func:`feedback_text`): scores, the
+public tests' messages, and for the hidden tests only pass or fail.
 
 Where the cgroup ``cpu`` controller is available, each child gets at most the
 machine's cores over ``--jobs`` of CPU, all its processes together (``cgroups.py``);
@@ -990,7 +1000,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--timeout", type=float, default=600, help="seconds per submission")
     parser.add_argument(
-        "--jobs", type=int, default=os.cpu_count() or 1, help="submissions graded at once"
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="submissions graded at once (the default: this machine's cores)",
     )
     parser.add_argument("--memory", type=float, default=4, help="GiB of address space per child")
     parser.add_argument(
