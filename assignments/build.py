@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.metadata as md
+import json
 import os
 import re
 import shutil
@@ -160,6 +161,15 @@ def build(
         for zip_path in (dist / "autograder").glob("*-autograder_*.zip"):
             place_wheel(zip_path, wheel)
             if specs:
+                # the grader draws with the zip's assignment name, build.py --roster with
+                # the folder's: they must be one name, or students get other numbers
+                with zipfile.ZipFile(zip_path) as zf:
+                    name = json.loads(zf.read("otter_config.json")).get("assignment_name")
+                if name != folder:
+                    raise ValueError(
+                        f"{MASTERS[folder]}: the assignment's name is {name!r}, not the "
+                        f"folder's {folder!r}; variants need them equal"
+                    )
                 place_variants(zip_path, here)
     if roster:
         student_folders(dist, folder, specs, roster)

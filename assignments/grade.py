@@ -577,11 +577,6 @@ class Grader:
         except Unreadable as exc:
             return self._failed(row, f"unreadable ({detail(str(exc))})")
         flags = suspicious_source(nb_bytes)
-        declared = declared_id(nb_bytes)
-        if student_id is not None and declared is not None and declared != student_id:
-            # graded with the roster's numbers all the same; the submission's word is shown
-            # only if it is a plain id (variants.check_id), so the table stays safe
-            flags.append(f"declared id {declared}, roster id {student_id}")
         scenario_of = getattr(self.ag, "scenario_of", None)
         scenario = scenario_of(student_id) if scenario_of is not None else None
 
@@ -597,6 +592,11 @@ class Grader:
                 row["flags"] = "; ".join(flags)
                 return self._failed(row, cause)
             info["kernel"], info["messages"] = _passed(result), _messages(result)
+            declared = declared_id(result)
+            if student_id is not None and declared is not None and declared != student_id:
+                # graded with the roster's numbers all the same; the submission's word is
+                # shown only if it is a plain id (variants.check_id): the table stays safe
+                flags.append(f"declared id {declared}, roster id {student_id}")
             re_scores, re_cause = (
                 (None, None)
                 if self.args.no_recheck
@@ -774,22 +774,19 @@ def _messages(result: dict) -> dict[str, dict[str, str]]:
     return out
 
 
-def declared_id(nb_bytes: bytes) -> str | None:
-    """The id a notebook names in ``metadata.workbench.student_id``, if it is a plain id.
+def declared_id(result: dict) -> str | None:
+    """The id the notebook names in ``metadata.workbench.student_id``, if any.
 
-    A value that is not a plain id (:func:`variants.check_id`) is reported as
-    ``"(not a plain id)"``; the submission's own words never reach the table.
+    The grading child reads it from the notebook before any of the notebook's code runs
+    (the grader never parses a submitted notebook itself). A value that is not a plain
+    id (:func:`variants.check_id`) is reported as ``"(not a plain id)"``: the
+    submission's own words never reach the table.
     """
-    try:
-        nb = json.loads(nb_bytes)
-    except (ValueError, RecursionError):
-        return None
-    meta = nb.get("metadata") if isinstance(nb, dict) else None
-    work = meta.get("workbench") if isinstance(meta, dict) else None
-    if not isinstance(work, dict) or "student_id" not in work:
+    value = result.get("declared_id")
+    if value is None:
         return None
     try:
-        return variants.check_id(work["student_id"])
+        return variants.check_id(value)
     except ValueError:
         return "(not a plain id)"
 

@@ -103,6 +103,10 @@ def grade(spec: dict, here: Path) -> dict:
     got = nb.metadata.get("otter", {}).get("assignment_name")
     if spec.get("assignment") and got != spec["assignment"]:
         return {"error": f"not a notebook of assignment {spec['assignment']!r} (it says {got!r})"}
+    # the id the notebook names (build.py --roster writes it), read before any of its
+    # code runs; the grader compares it with the roster's and shows it only if plain
+    declared = nb.metadata.get("workbench", {})
+    declared = declared.get("student_id") if isinstance(declared, dict) else None
     cell = EXPORT_CELL.format(names=spec["export"], folder=str(here / "export"))
     nb.cells.append(nbformat.v4.new_code_cell(cell))
     graded = submission / ".graded.ipynb"
@@ -118,6 +122,8 @@ def grade(spec: dict, here: Path) -> dict:
         force_python3_kernel=False,
     )
     result = {"questions": {}}
+    if isinstance(declared, str):
+        result["declared_id"] = declared[:200]
     for name in sorted(results.results):
         tf = results.results[name]
         result["questions"].update(_scores_of([tf]))

@@ -217,6 +217,10 @@ def test_feedback_escapes_what_the_child_wrote():
     assert not any(x.startswith("# q1") or "<script>" in x for x in body), text
     assert "0.123" not in text and "Hidden test 2, B: failed." in text
     assert len(text.splitlines()) < 60
+    # a declared id reaches the flags only if it is a plain id
+    assert grade.declared_id({"declared_id": "=HYPERLINK(1)\n"}) == "(not a plain id)"
+    assert grade.declared_id({"declared_id": "ada"}) == "ada"
+    assert grade.declared_id({}) is None
     assert grade.feedback_name("../a b.ipynb").endswith(".md")
     assert "/" not in grade.feedback_name("../a b.ipynb")
 
@@ -264,3 +268,20 @@ def test_the_gradescope_path_grades_with_the_submitters_numbers(batch, tmp_path)
     assert {q: scores.get(q) for q in ("q1", "q2", "q3", "q4")} == dict.fromkeys(
         ("q1", "q2", "q3", "q4"), 3
     ), results
+
+
+def test_without_a_roster_a_variants_zip_uses_the_masters_scenario_and_says_so(batch, tmp_path):
+    """No child runs: the one submission is a link, which is never followed."""
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    (subs / "x.ipynb").symlink_to(batch["solved"])
+    out, feedback = tmp_path / "grades.csv", tmp_path / "feedback"
+    cmd = [sys.executable, str(GRADE), str(batch["zip"]), str(subs), "-o", str(out)]
+    proc = run([*cmd, "--feedback", str(feedback)], cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("no --roster: every submission is graded with the master") == 1
+    with out.open(encoding="utf-8") as fh:
+        (row,) = csv.DictReader(fh)
+    assert row["student_id"] == "" and row["error"] == "unreadable (not a regular file)"
+    text = (feedback / "x.ipynb.md").read_text(encoding="utf-8")
+    assert "Not graded: unreadable \\(not a regular file\\)" in text, text

@@ -451,7 +451,7 @@ def test_the_grade_table_cannot_be_rewritten(batch, name):
     row = batch["rows"][f"{name}.ipynb"]
     assert total(row) == 0, row
     text = (batch["base"] / "grades.csv").read_text(encoding="utf-8")
-    assert "pwned" not in text and text.startswith("file,q1,q2,total")
+    assert "pwned" not in text and text.startswith("file,student_id,q1,q2,total")
     honest_rows_intact(batch)
 
 
