@@ -97,6 +97,8 @@ UNFAIR_TIMEOUT = "timeout beside other submissions without a CPU share: re-grade
 FIXED = ("total", "possible", "error", "isolation", "flags", "log")
 #: characters of one public test's message in a feedback file, and its lines
 MAX_FEEDBACK_MESSAGE, MAX_FEEDBACK_LINES = 1500, 30
+#: shortest line of a hidden test that feedback leaves out wherever it appears
+MIN_SECRET_LINE = 12
 
 #: ``error`` of a child that timed out after using all of its CPU share to the end
 TIMEOUT_AT_SHARE = "timeout (used all its CPU share)"
@@ -165,13 +167,17 @@ class Autograder:
         if not self.tests:
             raise SystemExit(f"{path} holds no tests/*.py: not an otter autograder zip")
         self.points, self.cases, names = {}, {}, set()
+        lines: dict[bool, set[str]] = {True: set(), False: set()}
         for name, source in self.tests.items():
             tree = ast.parse(source)
             self.points[Path(name).stem] = _test_points(tree)
             self.cases[Path(name).stem] = _test_cases(tree, Path(name).stem)
+            _test_lines(source.decode("utf-8", "replace"), tree, lines)
             for node in ast.walk(tree):
                 if isinstance(node, ast.FunctionDef) and node.name.startswith("test"):
                     names.update(a.arg for a in node.args.args)
+        #: lines of hidden tests' code that no public test has: never in any feedback
+        self.secret_lines = sorted(lines[True] - lines[False], key=len, reverse=True)
         self.export = sorted(names)
         self.specs: dict = {}
         self.master_scenario: str | None = None
@@ -233,6 +239,21 @@ def _test_cases(tree: ast.Module, stem: str) -> list[Case]:
                     )
                 )
     return cases
+
+
+def _test_lines(source: str, tree: ast.Module, lines: dict[bool, set[str]]) -> None:
+    """Add the stripped lines of each test's body to ``lines[hidden]`` (long ones only)."""
+    for node in tree.body:
+        if not isinstance(node, ast.FunctionDef):
+            continue
+        hidden = any(
+            k.arg == "hidden" and isinstance(k.value, ast.Constant) and bool(k.value.value)
+            for d in node.decorator_list
+            if isinstance(d, ast.Call)
+            for k in d.keywords
+        )
+        body = (ast.get_source_segment(source, node) or "").splitlines()[1:]
+        lines[hidden] |= {x.strip() for x in body if len(x.strip()) >= MIN_SECRET_LINE}
 
 
 def _test_points(tree: ast.Module) -> float:
@@ -874,6 +895,8 @@ def feedback_text(ag: Autograder, row: dict, info: dict) -> str:
             out += [f"Public test {i}, {md_text(sentence(case.function))}: {verdict}.", ""]
             message = messages.get(q, {}).get(case.otter_name)
             if not ok and message:
+                for line in getattr(ag, "secret_lines", ()):
+                    message = message.replace(line, "[hidden test code left out]")
                 out += [md_block(message), ""]
     out += [
         "Public tests are the ones grader.check runs in your notebook. Hidden tests run "

@@ -205,9 +205,11 @@ def test_feedback_escapes_what_the_child_wrote():
                 grade.Case("q1 - 2", "test_b", "test_b", True, None),
             ]
         }
+        secret_lines = ["expected = hidden_truth(model)"]
 
     row = {"file": "x.ipynb", "student_id": "s1", "total": 0, "possible": 2, "q1": 0}
-    forged = "boom\n# q1: 2 of 2 points\n<script>alert(1)</script>\n" + "x\n" * 100
+
+    forged = "boom expected = hidden_truth(model)\n# q1: 2 of 2 points\n<script>\n" + "x\n" * 99
     info = {
         "kernel": {"q1": {"q1 - 1": False, "q1 - 2": False}},
         "messages": {"q1": {"q1 - 1": forged, "q1 - 2": "the hidden truth is 0.123"}},
@@ -216,6 +218,7 @@ def test_feedback_escapes_what_the_child_wrote():
     body = [x for x in text.splitlines() if x and not x.startswith("    ")]
     assert not any(x.startswith("# q1") or "<script>" in x for x in body), text
     assert "0.123" not in text and "Hidden test 2, B: failed." in text
+    assert "hidden_truth" not in text and "boom [hidden test code left out]" in text
     assert len(text.splitlines()) < 60
     # a declared id reaches the flags only if it is a plain id
     assert grade.declared_id({"declared_id": "=HYPERLINK(1)\n"}) == "(not a plain id)"
