@@ -862,8 +862,9 @@ def feedback_text(ag: Autograder, row: dict, info: dict) -> str:
     with otter's message (a code block); each hidden test passed or failed, named by a
     sentence made from its function's name, with the test's own ``failure_message`` if
     it declares one. A hidden test's code, its assertion message and any value it
-    computed are never written. A test passes if it passed in the kernel and in the
-    fresh re-check.
+    computed are never written, and a public message has every line of hidden-test
+    code that no public test shares (``Autograder.secret_lines``) cut out. A test
+    passes if it passed in the kernel and in the fresh re-check.
     """
     out = [f"# Feedback on {md_text(row['file'])}", ""]
     if row.get("student_id"):
