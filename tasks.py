@@ -4,7 +4,7 @@
     python3 tasks.py notebooks               # install Jupyter to open the notebooks
     python3 tasks.py site [--out DIR]        # the course site: every notebook as a page,
                                              # and the API reference (docs/api/) in api/
-    python3 tasks.py test [pytest args]      # lint, format check and the whole test suite
+    python3 tasks.py test [pytest args]      # lint, format, import layers and the whole suite
 
 On first use it creates the project's own virtual environment in ``.venv`` and installs
 what the task needs, no more: ``reproduce`` the runtime dependencies, ``notebooks`` and
@@ -47,13 +47,13 @@ RUN_TIME = {
 }
 
 #: nbconvert config written into the environment, so that the README's
-#: ``jupyter nbconvert --to html`` makes pages that work offline (workbench/_html.py).
+#: ``jupyter nbconvert --to html`` makes pages that work offline (workbench/site/html.py).
 NBCONVERT_CONFIG = VENV / "etc" / "jupyter" / "jupyter_nbconvert_config.py"
 NBCONVERT_CONFIG_TEXT = """\
 # Written by the workbench's tasks.py: HTML exports made in this environment work
-# offline (slider panels as images, MathJax bundled). See workbench/_html.py.
+# offline (slider panels as images, MathJax bundled). See workbench/site/html.py.
 try:
-    from workbench._html import configure
+    from workbench.site.html import configure
 except ImportError:  # workbench or its notebooks extra is missing: plain nbconvert
     pass
 else:
@@ -171,6 +171,8 @@ def main(argv: list[str]) -> None:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         _run(env_py, "-m", "ruff", "check", ".")
         _run(env_py, "-m", "ruff", "format", "--check", ".")
+        # the subpackages' layers ([tool.importlinter] in pyproject.toml; docs/architecture.md)
+        _run(BIN / "lint-imports")
         _run(env_py, "-m", "pytest", "-n", "2", *rest)
 
 

@@ -36,10 +36,14 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from workbench.closed_loop import simulate_fixed  # noqa: E402
-from workbench.galerkin import ReactionDiffusion, modal_model  # noqa: E402
-from workbench.mmpc import CANON_BACKEND, build_mmpc  # noqa: E402
-from workbench.mmpc_fast import DAQP_SETTINGS  # noqa: E402
+from workbench.loop import simulate_fixed  # noqa: E402
+from workbench.modal import (
+    ReactionDiffusion,
+    modal_model,  # noqa: E402
+)
+from workbench.mpc import build_mmpc  # noqa: E402
+from workbench.mpc.fast import DAQP_SETTINGS  # noqa: E402
+from workbench.mpc.problem import CANON_BACKEND
 from workbench.plant import FiniteElementPlant  # noqa: E402
 
 warnings.filterwarnings("ignore")

@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 
 import workbench as wb
-from workbench.__main__ import build_parser, main, normalize_argv, scenario_from_args
-from workbench.outputs import RunFolder
-from workbench.scenario import Scenario
+from workbench.cli.main import build_parser, main, normalize_argv, scenario_from_args
+from workbench.core.outputs import RunFolder
+from workbench.scenario.definition import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -206,7 +206,7 @@ def test_a_signal_lost_while_the_workers_fork_still_stops_the_run(tmp_path):
                 fired.append(True)
                 signal.raise_signal(signal.SIGTERM)
         os.register_at_fork(after_in_parent=hook)
-        from workbench.__main__ import main
+        from workbench.cli.main import main
         argv = ["reproduce", "--out", {str(out)!r}, "--no-progress", "--jobs", "2"]
         sys.exit(main(argv + ["--steps", "20"]))
         """)
@@ -253,7 +253,7 @@ def test_every_budget_and_range_is_checked_first_naming_the_option(
 
 
 def test_the_help_documents_the_ranges_and_the_jobs_cap():
-    from workbench.parallel import MAX_JOBS_PER_CORE
+    from workbench.core.parallel import MAX_JOBS_PER_CORE
 
     text = " ".join(_reproduce_help().split())
     assert f"1 to {MAX_JOBS_PER_CORE} x the cores" in text
@@ -285,7 +285,7 @@ def test_a_full_disk_ends_with_one_line_naming_the_folder_and_the_cause(
     """ENOSPC at the first write into the output folder: exit 1, no "internal error"."""
     import errno
 
-    from workbench import outputs
+    from workbench.core import outputs
 
     out = tmp_path / "o"
     before = _earlier_run(out)
@@ -333,7 +333,7 @@ def test_a_signal_during_the_loops_exits_128_plus_the_signal(
 def test_a_sigterm_right_after_the_commit_still_exits_0(tmp_path, capsys, monkeypatch):
     """The signal arrives while the commit still holds signals: it is delivered once the
     new run is in place, and only remembered."""
-    import workbench.__main__ as cli
+    import workbench.cli.main as cli
 
     real = cli._committed
 
@@ -414,7 +414,7 @@ def test_the_sweep_refuses_empty_grid_items_and_too_many_workers(tmp_path, capsy
 def test_a_full_disk_ends_the_sweep_with_one_line(tmp_path, capsys, monkeypatch):
     import errno
 
-    from workbench import sweep_cli
+    from workbench.cli import sweep as sweep_cli
 
     def full(path, text):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
@@ -428,7 +428,7 @@ def test_a_full_disk_ends_the_sweep_with_one_line(tmp_path, capsys, monkeypatch)
 
 
 def test_a_sigterm_stops_the_sweep_with_143_and_keeps_its_rows(tmp_path, capsys, monkeypatch):
-    from workbench import sweep_cli
+    from workbench.cli import sweep as sweep_cli
 
     def signalled(*args, **kwargs):
         signal.raise_signal(signal.SIGTERM)  # while the rows are computed

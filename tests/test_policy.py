@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from workbench.policy import Study, simulate, transfer_table
+from workbench.policy.switching import Study, simulate, transfer_table
 from workbench.reference.arm import min_energy_cost
 from workbench.reference.mpc import batch_lq_gain
 
@@ -112,7 +112,7 @@ def test_switching_loop_stabilizes_within_a_derived_bound(paper):
     """After the arm has arrived and the constraints have released, the MPC is the linear
     law u = K x of the unconstrained batch least-squares plan (numpy, workbench.reference),
     so ‖x(T)‖ <= 1.1 ‖(Ã + B̃K)^(T - t_a)‖ ‖x(t_a)‖, the 10 % allowing for the modes the
-    model leaves out (as in tests/test_mmpc_closed_loop.py)."""
+    model leaves out (as in tests/test_mpc_closed_loop.py)."""
     sc, study, hist = paper
     model, p = study.model, hist.position[-1]
     Bd = model.B(np.full(sc.horizon, p))
@@ -175,7 +175,7 @@ def test_bad_policy_and_position():
 
 @pytest.fixture(scope="module")
 def study_summary():
-    from workbench.report import comparison, run_study
+    from workbench.report.results import comparison, run_study
 
     result = run_study(wb.paper_scenario(), STEPS)
     return result, comparison(result)

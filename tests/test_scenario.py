@@ -10,8 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import workbench as wb
-from workbench import scenario
-from workbench.scenario import Scenario, load_scenario, scenario_from_dict
+import workbench.scenario.definition as scenario
+from workbench.scenario.definition import Scenario, load_scenario, scenario_from_dict
 
 
 def test_paper_numbers():
@@ -106,7 +106,7 @@ def test_any_distinct_positions_in_the_domain_are_accepted(ps):
 
 
 def test_every_field_has_command_line_help():
-    from workbench.scenario import FIELD_HELP
+    from workbench.scenario.help import FIELD_HELP
 
     assert set(FIELD_HELP) == {f.name for f in dataclasses.fields(Scenario)}
 

@@ -36,7 +36,7 @@ from workbench.plots.observer import plot_estimate  # noqa: E402
 from workbench.plots.study import plot_arm, plot_profile  # noqa: E402
 from workbench.plots.sweep import plot_benefit_map  # noqa: E402
 from workbench.policy import Study, simulate  # noqa: E402
-from workbench.report import fig2_transfer  # noqa: E402
+from workbench.report.figures import fig2_transfer  # noqa: E402
 
 
 def figures(steps: int = 250) -> dict:
