@@ -34,6 +34,7 @@ _EXPORTS = {
     "FiniteElementPlant": "plant", "ModalPlant": "plant", "PlantRun": "plant",
     "simulate": "policy",
     "Scenario": "scenario", "load_scenario": "scenario", "paper_scenario": "scenario",
+    "show": "show",
     "sweep": "sweep",
 }  # fmt: skip
 
@@ -47,6 +48,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from .plant import FiniteElementPlant, ModalPlant, PlantRun
     from .policy import simulate
     from .scenario import Scenario, load_scenario, paper_scenario
+    from .show import show
     from .sweep import sweep
 
 __all__ = [
@@ -71,6 +73,7 @@ __all__ = [
     "load_scenario",
     "modal_model",
     "paper_scenario",
+    "show",
     "simulate",
     "sweep",
 ]
