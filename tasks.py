@@ -2,12 +2,13 @@
 
     python3 tasks.py reproduce [--out DIR]   # the main job: reproduce the paper's figures
     python3 tasks.py notebooks               # install Jupyter to open the notebooks
-    python3 tasks.py site [--out DIR]        # the course site: every notebook as a page
-    python3 tasks.py test [pytest args]      # lint, format check and the whole test suite
+    python3 tasks.py site [--out DIR]        # the course site: every notebook as a page,
+                                             # and the API reference (docs/api/) in api/
+    python3 tasks.py test [pytest args]      # lint, format, import layers and the whole suite
 
 On first use it creates the project's own virtual environment in ``.venv`` and installs
 what the task needs, no more: ``reproduce`` the runtime dependencies, ``notebooks`` and
-``site`` the ``notebooks`` extra as well (Jupyter, ipywidgets, Voilà, MathJax), ``test``
+``site`` the ``notebooks`` extra as well (Jupyter, ipywidgets, Voilà, MathJax, Sphinx), ``test``
 the ``test`` extra (the notebooks extra plus pytest, ruff, Playwright, otter-grader). Each
 level is remembered by its own stamp, so a task never re-installs what a larger one
 already did; all are refreshed when ``pyproject.toml`` changes. Only Python >= 3.11 and
@@ -33,9 +34,10 @@ LEVELS = ("runtime", "notebooks", "test")
 SPEC = {"runtime": ".", "notebooks": ".[notebooks]", "test": ".[test]"}
 NEEDS = {"reproduce": "runtime", "notebooks": "notebooks", "site": "notebooks", "test": "test"}
 #: First-install figures, each level on top of the one before: minutes and megabytes.
-#: Measured by ``benchmarks/times.py --install`` on a busy 2-core machine (load 11-16)
-#: with pip's cache warm; an idle machine is faster, a cold cache slower.
-INSTALL_COST = {"runtime": (3, 570), "notebooks": (2, 260), "test": (2, 340)}
+#: Measured by ``benchmarks/times.py --install`` on a busy 2-core machine (load 10-19)
+#: with pip's cache warm (2 min 24 s, 2 min 6 s, 67 s; +618, +575, +271 MB, a venv of
+#: 638, 1212 and 1483 MB in all); an idle machine is faster, a cold cache slower.
+INSTALL_COST = {"runtime": (3, 620), "notebooks": (3, 580), "test": (2, 270)}
 #: How long each task runs on 2 cores, from ``benchmarks/times.py`` (the README's times).
 RUN_TIME = {
     "reproduce": "about 8 seconds",
@@ -45,13 +47,13 @@ RUN_TIME = {
 }
 
 #: nbconvert config written into the environment, so that the README's
-#: ``jupyter nbconvert --to html`` makes pages that work offline (workbench/_html.py).
+#: ``jupyter nbconvert --to html`` makes pages that work offline (workbench/site/html.py).
 NBCONVERT_CONFIG = VENV / "etc" / "jupyter" / "jupyter_nbconvert_config.py"
 NBCONVERT_CONFIG_TEXT = """\
 # Written by the workbench's tasks.py: HTML exports made in this environment work
-# offline (slider panels as images, MathJax bundled). See workbench/_html.py.
+# offline (slider panels as images, MathJax bundled). See workbench/site/html.py.
 try:
-    from workbench._html import configure
+    from workbench.site.html import configure
 except ImportError:  # workbench or its notebooks extra is missing: plain nbconvert
     pass
 else:
@@ -71,17 +73,32 @@ def _stamp(level: str) -> Path:
 
 
 def _packages(level: str) -> list[str]:
-    """The requirement names ``level`` adds to the one below it, from pyproject.toml."""
+    """The requirement names ``level`` adds to the one below it, from pyproject.toml.
+
+    An extra that names another (``workbench[sweeps]``) adds that one's names too, unless
+    a lower level has them already.
+    """
     import re
     import tomllib
 
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
-    if level == "runtime":
-        reqs = project["dependencies"]
-    else:
-        reqs = project["optional-dependencies"][level]
-    names = [re.split(r"[\s<>=!~;\[]", r, maxsplit=1)[0] for r in reqs]
-    return [n for n in names if n != "workbench"]
+    extras = project["optional-dependencies"]
+    below = {n for lv in LEVELS[: LEVELS.index(level)] for n in _packages(lv)}
+
+    def names(reqs: list[str]) -> list[str]:
+        out = []
+        for r in reqs:
+            name = re.split(r"[\s<>=!~;\[]", r, maxsplit=1)[0]
+            if name != "workbench":
+                out.append(name)
+            elif level != "runtime":  # workbench[a,b]: the extras it names
+                for extra in re.findall(r"\[(.*)\]", r)[0].split(","):
+                    if extra.strip() not in LEVELS:
+                        out += names(extras[extra.strip()])
+        return out
+
+    reqs = project["dependencies"] if level == "runtime" else extras[level]
+    return [n for n in dict.fromkeys(names(reqs)) if n not in below]
 
 
 def ensure_venv(level: str) -> None:
@@ -154,6 +171,8 @@ def main(argv: list[str]) -> None:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         _run(env_py, "-m", "ruff", "check", ".")
         _run(env_py, "-m", "ruff", "format", "--check", ".")
+        # the subpackages' layers ([tool.importlinter] in pyproject.toml; docs/architecture.md)
+        _run(BIN / "lint-imports")
         _run(env_py, "-m", "pytest", "-n", "2", *rest)
 
 

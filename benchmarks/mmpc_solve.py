@@ -36,10 +36,14 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from workbench.closed_loop import simulate_fixed  # noqa: E402
-from workbench.galerkin import ReactionDiffusion, modal_model  # noqa: E402
-from workbench.mmpc import CANON_BACKEND, build_mmpc  # noqa: E402
-from workbench.mmpc_fast import DAQP_SETTINGS  # noqa: E402
+from workbench.loop import simulate_fixed  # noqa: E402
+from workbench.modal import (
+    ReactionDiffusion,
+    modal_model,  # noqa: E402
+)
+from workbench.mpc import build_mmpc  # noqa: E402
+from workbench.mpc.fast import DAQP_SETTINGS  # noqa: E402
+from workbench.mpc.problem import CANON_BACKEND
 from workbench.plant import FiniteElementPlant  # noqa: E402
 
 warnings.filterwarnings("ignore")
@@ -245,7 +249,9 @@ def main() -> None:
     quick = "--quick" in sys.argv[1:]
     only_resolve = "--resolve" in sys.argv[1:]
     model = modal_model(ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=15, dt=0.016)
-    print("MMPC benchmark: h = 0.016, actuator at 0.1, the paper's weights (§III)\n")
+    print("MMPC benchmark: h = 0.016, actuator at 0.1, the paper's weights (§III)")
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(f"load average (1, 5, 15 min): {load} on {os.cpu_count()} cores\n")
     states = closed_loop_states(model)
     section_resolve(model, states)
     if only_resolve:

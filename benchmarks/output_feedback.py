@@ -34,7 +34,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import workbench as wb  # noqa: E402
-from workbench.errors import SolveError  # noqa: E402
+from workbench.core.errors import SolveError  # noqa: E402
 from workbench.policy import Study, simulate  # noqa: E402
 from workbench.report import run_study  # noqa: E402
 

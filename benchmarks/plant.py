@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from workbench.galerkin import ReactionDiffusion
+from workbench.modal import ReactionDiffusion
 from workbench.plant import FiniteElementPlant, ModalPlant
 
 
