@@ -115,3 +115,42 @@ def test_the_dmoc_qp_shows_every_constraint_once_under_its_tag():
     text = check_every_constraint_once(tr)
     assert {"(10a)", "(10b)", "(10c)", "(10d)", "boundary"} <= set(lines_by_tag(text))
     assert "Promote" not in text
+
+
+def test_the_sparse_mpc_shows_every_constraint_once_under_its_tag():
+    model = wb.modal_model(wb.ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=6, dt=0.016)
+    mpc = wb.build_mmpc(
+        model,
+        horizon=20,
+        Q=100.0,
+        R=0.01,
+        u_bounds=(-9, 9),
+        x_bounds=(-1, 2),
+        constraint_point=0.41,
+        du_max=3.0,
+    )
+    text = check_every_constraint_once(mpc)
+    tags = set(lines_by_tag(text))
+    assert {"(29a-29b)", "(25)", "(29c)", "(26)", "(29d)", "(29e)", "(29f)", "initial"} == tags
+    assert "epsilon (20)" in text.splitlines()[1]  # the slack of the soft constraint
+    # a parameter's value is shown where it has at most 6 entries
+    lines = text.splitlines()
+    assert "  u_max scalar = 9" in lines and "  B (6, 20)" in lines
+    assert "  x0 (6) = [0, 0, 0, 0, 0, 0]" in lines
+
+
+def test_the_condensed_mpc_has_no_paper_tags_and_says_so():
+    model = wb.modal_model(wb.ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=4, dt=0.016)
+    mpc = wb.build_mmpc(
+        model,
+        horizon=10,
+        Q=100.0,
+        R=0.01,
+        u_bounds=(-9, 9),
+        x_bounds=(-1, 2),
+        constraint_point=0.41,
+        formulation="condensed",
+    )
+    text = str(wb.show(mpc))
+    assert set(lines_by_tag(text)) == {"other"}
+    assert len(mpc.problem.constraints) == lines_by_tag(text)["other"]

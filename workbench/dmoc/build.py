@@ -216,7 +216,7 @@ def build_dmoc(
         )
 
     params = {name: cp.Parameter(name=name, value=value) for name, value in values.items()}
-    problem, q, u, constraints = dmoc_qp(
+    problem, q, u, constraints, definitions = dmoc_qp(
         M, C, K, h, alpha, N,
         q_0=params["start"],
         q_T=params["end"],
@@ -229,7 +229,7 @@ def build_dmoc(
     # The same program in the units D, T, F of `sc` (see Scales): what the solver sees.
     D, T, F = sc.distance, sc.time, sc.force
     M_, C_, K_ = scaled_arm(arm, sc)
-    scaled, q_hat, u_hat, scaled_constraints = dmoc_qp(  # q_hat = q / D, u_hat = u / F
+    scaled, q_hat, u_hat, scaled_constraints, _ = dmoc_qp(  # q_hat = q / D, u_hat = u / F
         M_, C_, K_, h / T, alpha, N,
         q_0=params["start"] / D,
         q_T=params["end"] / D,
@@ -244,6 +244,7 @@ def build_dmoc(
         q=q,
         u=u,
         constraints=constraints,
+        definitions=definitions,
         arm=arm,
         steps=N,
         dt=h,

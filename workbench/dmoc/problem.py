@@ -93,6 +93,10 @@ class DMOCProblem:
     constraints : dict[str, list of cvxpy.Constraint]
         The constraints grouped by the paper's equation numbers: ``"boundary"``,
         ``"10a"``, ``"10b"``, ``"10c"``, ``"10d"`` (force bounds) and ``"velocity"``.
+    definitions : dict[str, cvxpy.Expression]
+        The named expressions the constraints are written in (``v``, ``q_alpha``, ``f``,
+        ``L_v``, ``L_q``; see :func:`~workbench.dmoc.qp.dmoc_qp`), which
+        :func:`workbench.show` prints by name.
     scaled_problem : cvxpy.Problem
         The same equations in the units of ``scales`` (variables ``q_hat``, ``u_hat``),
         which is what the solver sees; see :class:`Scales`.
@@ -135,6 +139,7 @@ class DMOCProblem:
     scales: Scales | None = None
     q_hat: cp.Variable | None = field(default=None, repr=False)
     u_hat: cp.Variable | None = field(default=None, repr=False)
+    definitions: dict = field(default_factory=dict, repr=False)
 
     @property
     def duration(self) -> float:

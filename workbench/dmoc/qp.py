@@ -15,6 +15,10 @@ class DMOCQP(NamedTuple):
     q: cp.Variable
     u: cp.Variable
     constraints: dict[str, list[cp.Constraint]]
+    #: the named expressions the constraints are written in: ``v`` (v_k), ``q_alpha``
+    #: (q_{k+α}), ``f`` (f_{k+α}), ``L_v`` (∂_v L_k = M v_k), ``L_q`` (∂_q L_k = -K q_{k+α});
+    #: :func:`workbench.show` prints them by name
+    definitions: dict[str, cp.Expression]
 
 
 def _box(name: str, x: cp.Expression, limits: tuple[float, float] | None) -> list:
@@ -106,4 +110,5 @@ def dmoc_qp(
     }
     objective = cp.Minimize(h * 0.5 * cp.sum_squares(u))
     problem = cp.Problem(objective, [c for group in constraints.values() for c in group])
-    return DMOCQP(problem, q, u, constraints)
+    definitions = {"v": v, "q_alpha": q_a, "f": f, "L_v": dL_dv, "L_q": dL_dq}
+    return DMOCQP(problem, q, u, constraints, definitions)

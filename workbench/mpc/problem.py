@@ -132,6 +132,10 @@ class MMPCProblem:
         condensed: ``"c"`` (:math:`c_i = u_i - K_i x_i`) and ``"epsilon"``.
     point_constraints : list[cvxpy.Constraint]
         The rows (29d)–(29e); after a solve their ``dual_value`` are the multipliers.
+    constraints : dict[str, list[cvxpy.Constraint]]
+        Sparse: every constraint of ``problem`` once, by the paper's equation number
+        (:class:`~workbench.mpc.sparse.SparseMMPC`), which :func:`workbench.show` prints;
+        condensed: empty (its rows are not the paper's).
     Q, R, du_weight, slack_weight, slack_quadratic_weight : float
         Current weights (change them with :meth:`update`).
     u_bounds, x_bounds : (float, float) or None
@@ -165,6 +169,7 @@ class MMPCProblem:
         self.cost_rows = slice(0, n) if self.cost_modes == "all" else model.slow  # the set I
         self.terminal = terminal_weights(model) if self.cost_modes == "all" else np.zeros(n)
         self.point_constraints: list[cp.Constraint] = []
+        self.constraints: dict[str, list[cp.Constraint]] = {}
         self.fallbacks = 0
         self._paths: OrderedDict[bytes, dict] = OrderedDict()
         self._cache_size = max(
@@ -198,6 +203,7 @@ class MMPCProblem:
             self.problem, self.variables = sparse.problem, sparse.variables
             self.B_blocks, self.block_slices = sparse.B_blocks, sparse.block_slices
             self.point_constraints = sparse.point_constraints
+            self.constraints = sparse.constraints
             p.update(sparse.parameters)
         else:
             self.problem = condensed_problem(self)

@@ -51,16 +51,24 @@ def blocks(horizon: int, n_modes: int) -> list[slice]:
     return [slice(k, min(k + size, horizon)) for k in range(0, horizon, size)]
 
 
-def input_constraints(p: dict, u, du) -> list[cp.Constraint]:
-    """(29c) hard input bounds and the optional Δu limit of (26) on the expressions u, Δu."""
+def input_bounds(p: dict, u) -> list[cp.Constraint]:
+    """(29c) hard input bounds on the expression u, each side where ``p`` holds it."""
     out = []
     if "u_min" in p:
         out.append(p["u_min"] <= u)  # (29c)
     if "u_max" in p:
         out.append(u <= p["u_max"])  # (29c)
-    if "du_max" in p:
-        out.append(cp.abs(du) <= p["du_max"])  # (26): |Δu_i| <= Δu_max
     return out
+
+
+def rate_limit(p: dict, du) -> list[cp.Constraint]:
+    """The optional Δu limit of (26) on the expression Δu."""
+    return [cp.abs(du) <= p["du_max"]] if "du_max" in p else []  # (26): |Δu_i| <= Δu_max
+
+
+def input_constraints(p: dict, u, du) -> list[cp.Constraint]:
+    """(29c) hard input bounds and the optional Δu limit of (26) on the expressions u, Δu."""
+    return input_bounds(p, u) + rate_limit(p, du)
 
 
 class PointConstraints(NamedTuple):
@@ -69,6 +77,8 @@ class PointConstraints(NamedTuple):
     rows: list[cp.Constraint]
     penalty: cp.Expression
     epsilon: cp.Variable | None
+    #: the rows by equation: ``"29d"`` (the upper bound), ``"29e"`` (the lower bound)
+    tags: dict[str, list[cp.Constraint]]
 
 
 def point_constraints(p: Mapping[str, cp.Parameter], horizon: int, Sx) -> PointConstraints:
@@ -84,12 +94,12 @@ def point_constraints(p: Mapping[str, cp.Parameter], horizon: int, Sx) -> PointC
     else:
         eps, penalty = None, cp.Constant(0.0)
     slack = 0.0 if eps is None else eps
-    rows = []
+    tags = {"29d": [], "29e": []}
     if "x_max" in p:
-        rows.append(Sx <= p["x_max"] + slack)  # (29d)
+        tags["29d"].append(Sx <= p["x_max"] + slack)  # (29d)
     if "x_min" in p:
-        rows.append(-Sx <= -p["x_min"] + slack)  # (29e)
-    return PointConstraints(rows, penalty, eps)
+        tags["29e"].append(-Sx <= -p["x_min"] + slack)  # (29e)
+    return PointConstraints(tags["29d"] + tags["29e"], penalty, eps, tags)
 
 
 class SparseMMPC(NamedTuple):
@@ -105,6 +115,10 @@ class SparseMMPC(NamedTuple):
     block_slices: list[slice]
     #: (29d)-(29e), for their multipliers
     point_constraints: list[cp.Constraint]
+    #: every constraint of ``problem`` once, grouped by the paper's equation number:
+    #: ``"initial"`` (x_0 = x(ι)), ``"29a-29b"``, ``"25"`` (Δu), ``"29c"``, ``"26"``
+    #: (the Δu limit), ``"29d"``, ``"29e"``, ``"29f"``; :func:`workbench.show` prints them
+    constraints: dict[str, list[cp.Constraint]]
 
 
 def sparse_mmpc(
@@ -201,25 +215,29 @@ def sparse_mmpc(
         stage = stage + cp.sum_squares(cp.multiply(w_f, x[fast, N]))
     objective = Q * stage + R * cp.sum_squares(u) + P * cp.sum_squares(du)
 
-    constraints = [x[:, 0] == p["x0"]]  # x_0 = x(ι), the measured modal state
+    c: dict[str, list[cp.Constraint]] = {}  # the constraints, by equation number
+    c["initial"] = [x[:, 0] == p["x0"]]  # x_0 = x(ι), the measured modal state
     # (29a)-(29b): x_{i+1} = Ã x_i + B̃(q_i) u_i, slow and fast modes, i = 0..N-1
-    for b, Bk in zip(block_slices, B_blocks, strict=True):
-        constraints += dynamics_constraints(model, x[:, b.start : b.stop + 1], u[b], Bk)
+    c["29a-29b"] = [
+        row
+        for b, Bk in zip(block_slices, B_blocks, strict=True)
+        for row in dynamics_constraints(model, x[:, b.start : b.stop + 1], u[b], Bk)
+    ]
     # (25): Δu_i = u_i - u_{i-1}, with u_{-1} = u_prev and u_N = 0
-    constraints += [du == cp.hstack([u, 0.0]) - cp.hstack([p["u_prev"], u])]
+    c["25"] = [du == cp.hstack([u, 0.0]) - cp.hstack([p["u_prev"], u])]
     # (29c) and (26): u_min <= u_i <= u_max, |Δu_i| <= Δu_max
-    constraints += input_constraints(p, u, du)
+    c["29c"], c["26"] = input_bounds(p, u), rate_limit(p, du)
     # (29d)-(29e): S x_i <= x_max + ε_i, -S x_i <= -x_min + ε_i, i = 1..N
     rows: list[cp.Constraint] = []
     if "S" in p:
         point = point_constraints(p, N, p["S"] @ x[:, 1:])
         rows = point.rows
-        constraints += rows
+        c.update(point.tags)
         objective = objective + point.penalty
         if point.epsilon is not None:
             variables["epsilon"] = point.epsilon
     # (29f): x_us(N) = 0, the unstable modes vanish at the end of the horizon
-    if model.n_unstable:
-        constraints += [x[slow, N] == 0]
-    problem = cp.Problem(cp.Minimize(objective), constraints)
-    return SparseMMPC(problem, variables, p, B_blocks, block_slices, rows)
+    c["29f"] = [x[slow, N] == 0] if model.n_unstable else []
+    c = {tag: group for tag, group in c.items() if group}
+    problem = cp.Problem(cp.Minimize(objective), [row for group in c.values() for row in group])
+    return SparseMMPC(problem, variables, p, B_blocks, block_slices, rows, c)
