@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime as _dt
+import difflib
 import errno
 import re
 import signal
@@ -56,7 +57,7 @@ from workbench.scenario.definition import (  # noqa: E402
 #: Upper limit of --steps: 10^5 samples keep the recorded history below ~1 GiB.
 MAX_STEPS = 100_000
 #: Options that take no value.
-_FLAGS = {"--no-progress", "--debug", "-h", "--help"}
+_FLAGS = {"--no-progress", "--strict", "--debug", "-h", "--help"}
 #: A value that starts with "-" but is a number or a list of numbers ("-9,9", "-inf,2").
 _NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
 
@@ -91,6 +92,7 @@ def _parse_value(text: str, default):
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m workbench",
+        allow_abbrev=False,  # "--step 100" must not be taken as --steps
         description="DMOC + modal MPC workbench: reproduce the paper's simulation study.",
         epilog=(
             "Every option of the main job, including one per scenario field, is listed by "
@@ -101,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser(
         "reproduce",
+        allow_abbrev=False,
         usage="python -m workbench reproduce [--out DIR] [--steps N] [--scenario FILE] "
         "[--FIELD VALUE ...] (see --help)",
         help="run the paper study and write Figs. 2-5, the constraint history and a summary",
@@ -118,7 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
             f"dt, and transfer_weight F^2 T) must be at most {MAX_PRODUCT:g}. Bad input "
             "exits with 2 and one line naming the option, before anything is written; a "
             "refused write (full disk, quota, read-only) exits with 1 and one line naming "
-            "the folder and the cause; SIGINT and SIGTERM exit with 130 and 143."
+            "the folder and the cause; SIGINT and SIGTERM exit with 130 and 143; "
+            "--strict exits with 3 if a closed loop went wrong."
         ),
     )
     rep.add_argument("--out", default="figures", help="output folder (default: figures)")
@@ -141,6 +145,14 @@ def build_parser() -> argparse.ArgumentParser:
         "process may use; 1 runs everything in this process)",
     )
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    rep.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit with 3 if a closed loop went wrong (did not stabilize, ended with a "
+        "growing norm, had non-optimal MPC solves or fallbacks, or violated the "
+        "constraint beyond its slack); without it such a run still exits with 0, and "
+        "names the problems in summary.md, summary.json and on stderr",
+    )
     rep.add_argument(
         "--debug", action="store_true", help="show the traceback of an internal error"
     )
@@ -166,8 +178,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _subparser(parser: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
+    return parser._subparsers._group_actions[0].choices[name]
+
+
 def _reproduce_parser(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    return parser._subparsers._group_actions[0].choices["reproduce"]
+    return _subparser(parser, "reproduce")
+
+
+def parse_args(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.Namespace:
+    """``parser.parse_args(argv)``, but an unknown option is refused by its subcommand.
+
+    argparse leaves the options a subcommand does not know to the top-level parser,
+    which prints its own usage; here the subcommand's parser refuses them, with its
+    usage, exit code 2 and a "did you mean" (``--etaa 2``: ``--eta``).
+    """
+    args, unknown = parser.parse_known_args(argv)
+    if not unknown:
+        return args
+    sub = _subparser(parser, args.command)
+    message = "unrecognized arguments: " + " ".join(unknown)
+    options = [o for a in sub._actions for o in a.option_strings if o.startswith("--")]
+    for token in unknown:
+        if token.startswith("-"):
+            close = difflib.get_close_matches(token.split("=", 1)[0], options, n=1)
+            if close:
+                message += f" (did you mean {close[0]}?)"
+            break
+    sub.error(message)
 
 
 def normalize_argv(argv: list[str]) -> list[str]:
@@ -336,6 +374,7 @@ def reproduce(
     jobs: int = 1,
     study=None,
     dmoc: dict | None = None,
+    on_summary=None,
 ) -> list[Path]:
     """Run the study for ``sc`` and write every figure and the summary into ``out``.
 
@@ -345,6 +384,7 @@ def reproduce(
     :class:`~workbench.policy.Study` if :func:`preflight` built it. ``dmoc`` maps the
     names of :data:`~workbench.report.DMOC_FIGURES` to futures of their PNG bytes when
     they are rendered already (:func:`main` starts them before its checks).
+    ``on_summary``, if given, is called with the summary once the files are in place.
 
     The files are rendered into a staging folder inside ``out`` and appear together at
     the end (:class:`~workbench.core.outputs.RunFolder`), the summary last. The summary lists
@@ -384,7 +424,36 @@ def reproduce(
         }
         report.write_summary(summary, stage)
         _stop_if_signalled()
-        return run.commit(on_commit=_committed)
+        placed = run.commit(on_commit=_committed)
+    if on_summary is not None:
+        on_summary(summary)
+    return placed
+
+
+#: Exit status of ``reproduce --strict`` when a closed loop went wrong.
+EXIT_PROBLEMS = 3
+
+
+def report_problems(problems: list[dict], strict: bool) -> int:
+    """Name every problem of the run's closed loops on stderr; return the exit status.
+
+    The run did what was asked, so it exits with 0 whatever its loops did, unless
+    ``strict`` (``--strict``): then a problem makes it :data:`EXIT_PROBLEMS`.
+    """
+    for p in problems:
+        print(
+            f"python -m workbench reproduce: warning: {p['run']} {p['message']}",
+            file=sys.stderr,
+        )
+    if problems:
+        runs = len({p["run"] for p in problems})
+        print(
+            f"python -m workbench reproduce: {runs} closed loop{'s' if runs > 1 else ''} "
+            "went wrong (see the top of summary.md)"
+            + (f"; exit status {EXIT_PROBLEMS} (--strict)" if strict else ""),
+            file=sys.stderr,
+        )
+    return EXIT_PROBLEMS if problems and strict else 0
 
 
 def _raise_failed(futures) -> None:
@@ -456,7 +525,7 @@ def main(argv: list[str] | None = None, *, restore_signals: bool = True) -> int:
     """
     parser = build_parser()
     argv = normalize_argv(list(sys.argv[1:] if argv is None else argv))
-    args = parser.parse_args(argv)
+    args = parse_args(parser, argv)
     if args.command == "sweep":
         from workbench.cli import sweep as sweep_cli
 
@@ -502,13 +571,23 @@ def main(argv: list[str] | None = None, *, restore_signals: bool = True) -> int:
                 rep.error(" ".join(str(err).split()))
             if table is not None:
                 study.with_table(table.result())
-            written = reproduce(sc, Path(args.out), steps, not args.no_progress, jobs, study, dmoc)
+            summaries: list[dict] = []
+            written = reproduce(
+                sc,
+                Path(args.out),
+                steps,
+                not args.no_progress,
+                jobs,
+                study,
+                dmoc,
+                on_summary=summaries.append,
+            )
         if args.save_scenario is not None:
             sc.save(args.save_scenario)
         _STATE.add("ending")
         for path in written:
             print(path)
-        return 0
+        return report_problems(summaries[0]["problems"], args.strict)
     except KeyboardInterrupt:
         _STATE.add("ending")
         if "committed" in _STATE:  # a KeyboardInterrupt of another origin, after the commit

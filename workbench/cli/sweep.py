@@ -47,6 +47,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     """Register the ``sweep`` subcommand on ``sub`` (the main parser's subparsers)."""
     p = sub.add_parser(
         "sweep",
+        allow_abbrev=False,  # "--step" must not be taken as --steps
         help="run a parameter sweep of closed loops on Dask; write results and heat maps",
         description=(
             "Run the closed loop of every point of a Cartesian grid of scenario fields, for "

@@ -41,7 +41,7 @@ from workbench.policy.switching import Study, simulate
 from workbench.report.output_feedback import study_with_table, summary_section
 from workbench.report.summary_text import explain
 from workbench.report.summary_text import markdown as _markdown
-from workbench.scenario.definition import Scenario
+from workbench.scenario.definition import Scenario, paper_scenario
 
 
 @dataclass(frozen=True)
@@ -184,21 +184,127 @@ def reference_scenarios(scenario: Scenario) -> dict[str, Scenario]:
     return refs
 
 
+#: A closed loop has stabilized when its final L2 norm is below this fraction of the
+#: initial one (at least halved); see :func:`run_problems`.
+STABILIZED_FRACTION = 0.5
+#: Samples at the end of a run over which a growing norm is looked for (fewer in a
+#: shorter run), and the relative growth over them that counts as growing.
+GROWTH_WINDOW = 10
+GROWTH_TOLERANCE = 1e-3
+#: Below this fraction of the initial norm the state is at the solvers' noise level and
+#: a rise of it is not called growth.
+GROWTH_FLOOR = 1e-6
+#: A plant violation beyond the run's largest slack by more than this fraction of the
+#: width of the admissible interval of x(ζ_c) is named: the truncated modal model the
+#: MPC plans with misses the plant's x(ζ_c) by less than that in the paper's study
+#: (0.012 for the actuator fixed at 0.1, against a width of 3).
+VIOLATION_TOLERANCE = 0.02
+
+
+def run_problems(hist: History, scenario: Scenario) -> list[dict]:
+    r"""What went wrong in a closed loop, each as ``{"kind", "message"}``; empty if nothing.
+
+    With :math:`\nu_i = \|x(\cdot, t_i)\|_{L^2}` over the samples :math:`i = 0..T`:
+
+    * ``not_stabilized``: :math:`\nu_T \ge` :data:`STABILIZED_FRACTION` :math:`\nu_0`,
+      the loop has not (yet) at least halved the norm it started from;
+    * ``growing``: the norm rises over the last :math:`k = \min(`:data:`GROWTH_WINDOW`
+      :math:`, T)` samples,
+
+      .. math::
+
+         \nu_T > (1 + \epsilon_g)\, \nu_{T-k} \quad\text{and}\quad
+         \nu_T > \epsilon_f\, \nu_0
+
+      with :math:`\epsilon_g` = :data:`GROWTH_TOLERANCE` and :math:`\epsilon_f` =
+      :data:`GROWTH_FLOOR`;
+    * ``non_optimal``: MPC solves whose status is not "optimal" (the loop applied the
+      previous plan's next input instead);
+    * ``fallbacks``: solves whose fast-path answer was not certified optimal and that
+      the certified solver decided instead (:attr:`History.fallbacks`);
+    * ``violation``: the plant's :math:`x(\zeta_c)` leaves the bounds by more than the
+      largest slack the MPC planned, plus :data:`VIOLATION_TOLERANCE` times the width of
+      the bounds.
+
+    Every test is relative (to the initial norm, to the bounds' width), so it holds at
+    every scale.
+    """
+    nu = np.asarray(hist.l2_norm, dtype=float)
+    T = nu.size - 1
+    problems = []
+    start, end = float(nu[0]), float(nu[-1])
+    if not end < STABILIZED_FRACTION * start:
+        problems.append(
+            {
+                "kind": "not_stabilized",
+                "message": f"does not stabilize: its L2 norm ends at {end:.3g} after {T} "
+                f"samples, not below {STABILIZED_FRACTION:g} x the start's {start:.3g}",
+            }
+        )
+    k = min(GROWTH_WINDOW, T)
+    if k > 0 and end > (1 + GROWTH_TOLERANCE) * nu[-1 - k] and end > GROWTH_FLOOR * start:
+        problems.append(
+            {
+                "kind": "growing",
+                "message": f"ends with a growing norm: {float(nu[-1 - k]):.3g} → {end:.3g} "
+                f"over its last {k} samples",
+            }
+        )
+    non_optimal = [s for s in hist.status if s != "optimal"]
+    if non_optimal:
+        kinds = ", ".join(sorted(set(non_optimal)))
+        problems.append(
+            {
+                "kind": "non_optimal",
+                "message": f"{len(non_optimal)} of its {len(hist.status)} MPC solves were "
+                f"not optimal ({kinds})",
+            }
+        )
+    if hist.fallbacks:
+        problems.append(
+            {
+                "kind": "fallbacks",
+                "message": f"{hist.fallbacks} MPC solves fell back from the fast path to the "
+                "certified solver",
+            }
+        )
+    low, high = scenario.x_bounds
+    violation = hist.worst_violation(scenario.x_bounds)
+    slack = float(np.max(hist.slack)) if hist.slack.size else 0.0
+    if violation > slack + VIOLATION_TOLERANCE * (high - low):
+        problems.append(
+            {
+                "kind": "violation",
+                "message": f"the plant's x(ζ_c) leaves [{low:g}, {high:g}] by {violation:.3g}, "
+                f"beyond the largest slack its MPC planned ({slack:.3g})",
+            }
+        )
+    return problems
+
+
 def summarize(hist: History, scenario: Scenario) -> dict:
-    """Closed-loop cost, max |u|, worst constraint violation, final ‖x‖ and the moves."""
+    """Closed-loop cost, max |u|, worst violation, the L2 norms, the moves, the problems.
+
+    ``stabilized`` and ``problems`` are those of :func:`run_problems`.
+    """
     moves = [
         {"time": d.time, "from": d.current, "to": d.choice} for d in hist.decisions if d.moves
     ]
+    problems = run_problems(hist, scenario)
     return {
         "cost": hist.cost,
         "max_abs_input": hist.max_abs_input,
         "input_bound": max(abs(b) for b in scenario.u_bounds),
         "worst_violation": hist.worst_violation(scenario.x_bounds),
         "max_slack": float(np.max(hist.slack)) if hist.slack.size else 0.0,
+        "initial_l2_norm": float(hist.l2_norm[0]),
         "final_l2_norm": float(hist.l2_norm[-1]),
         "decisions": len(hist.decisions),
         "moves": moves,
         "non_optimal_steps": int(sum(s != "optimal" for s in hist.status)),
+        "fallbacks": int(hist.fallbacks),
+        "stabilized": not any(p["kind"] in ("not_stabilized", "growing") for p in problems),
+        "problems": problems,
     }
 
 
@@ -220,10 +326,17 @@ def first_prediction(hist: History) -> dict | None:
         "to": d.choice,
         "predicted": chosen.mpc_cost,
         "closed_loop": hist.cost,
-        "relative_difference": (hist.cost - chosen.mpc_cost) / hist.cost,
+        # relative to the prediction, uncapped: 90.74 -> 47019 is 517 (a factor of 518)
+        "relative_difference": (
+            hist.cost / chosen.mpc_cost - 1 if chosen.mpc_cost > 0 else float("inf")
+        ),
         "later_moves": later,
         "candidates": {
             c.position: c.mpc_cost if c.feasible else float("inf") for c in d.candidates
+        },
+        # w J_dmoc of each candidate's transfer, so the text can say what decided
+        "transfer_costs": {
+            c.position: c.score - c.mpc_cost if c.feasible else float("inf") for c in d.candidates
         },
     }
 
@@ -269,6 +382,8 @@ def comparison(result: StudyResult) -> dict:
                 "ratio": result.fixed[p].cost / h.cost,
                 "path": [p] + [m["to"] for m in s["moves"]],
                 "moves": s["moves"],
+                "stabilized": s["stabilized"],
+                "problems": s["problems"],
             }
         )
     predictions = []
@@ -279,6 +394,7 @@ def comparison(result: StudyResult) -> dict:
             predictions.append(pred)
     summary = {
         "scenario": asdict(sc),
+        "differs_from_paper": differs_from_paper(sc),
         "first_decision_by_weight": first_decision_by_weight(result.switching),
         "steps": result.steps,
         "time": result.steps * sc.dt,
@@ -290,10 +406,37 @@ def comparison(result: StudyResult) -> dict:
     }
     if result.failed:
         summary["failed"] = dict(result.failed)
+    summary["problems"] = all_problems(summary)
     summary["verdict"] = explain(summary)
     if sc.sensors:
         summary["output_feedback"] = summary_section(result)
     return summary
+
+
+def differs_from_paper(scenario: Scenario) -> dict[str, dict]:
+    """Every field of ``scenario`` that differs from :func:`paper_scenario`'s, with both."""
+    ours, paper = asdict(scenario), asdict(paper_scenario())
+    return {
+        name: {"value": value, "paper": paper[name]}
+        for name, value in ours.items()
+        if value != paper[name]
+    }
+
+
+def all_problems(summary: dict) -> list[dict]:
+    """The problems of every run of a :func:`comparison`, each with the run's name.
+
+    The runs of ``summary["runs"]``, then the fair comparison's switching runs from the
+    other start positions (``"switching from p"``).
+    """
+    p0 = summary["scenario"]["start_position"]
+    named = [(name, r.get("problems", [])) for name, r in summary["runs"].items()]
+    named += [
+        (f"switching from {r['start']:g}", r.get("problems", []))
+        for r in summary.get("fair") or []
+        if r["start"] != p0
+    ]
+    return [{"run": name, **p} for name, problems in named for p in problems]
 
 
 def binding_run(result: StudyResult) -> tuple[str, History] | None:

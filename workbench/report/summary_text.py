@@ -15,6 +15,9 @@ from workbench.report.output_feedback import markdown_section
 
 #: Relative difference below which a predicted cost "matches" the closed-loop cost.
 PREDICTION_TOLERANCE = 0.01
+#: From this factor between a prediction and its closed loop on, the text gives the
+#: factor, not a percentage (a closed loop at 518 x its prediction is not "+51700 %").
+FACTOR_FROM = 2.0
 
 
 def _path(path) -> str:
@@ -33,7 +36,7 @@ def explain(summary: dict) -> str:
     loop; Remark 1, if a prespecified position sits on a node of an unstable mode.
     """
     sc = summary["scenario"]
-    n_modes, p0 = sc["n_modes"], sc["start_position"]
+    p0 = sc["start_position"]
     runs, best_p = summary["runs"], summary["best_fixed_position"]
     sw = runs["switching"]["cost"]
     stay = runs[f"fixed {p0:g}"]["cost"]
@@ -65,11 +68,16 @@ def explain(summary: dict) -> str:
             starts = ", ".join(f"{r['start']:g}" for r in still)
             text.append(f"From {starts} the policy never moves, so its run is the fixed one.")
         for r in worse:
+            factor = r["switching_cost"] / r["fixed_cost"]
+            more = (
+                f"{factor:.3g} times what staying costs"
+                if factor >= FACTOR_FROM
+                else f"{100 * (factor - 1):.2g} % more than staying"
+            )
             text.append(
                 f"From {r['start']:g} moving does not pay: the policy's path "
-                f"{_path(r['path'])} costs {_fmt(r['switching_cost'])}, "
-                f"{100 * (r['switching_cost'] / r['fixed_cost'] - 1):.2g} % more than "
-                f"staying ({_fmt(r['fixed_cost'])})."
+                f"{_path(r['path'])} costs {_fmt(r['switching_cost'])}, {more} "
+                f"({_fmt(r['fixed_cost'])})."
             )
         paragraphs.append(" ".join(text))
     else:
@@ -88,23 +96,8 @@ def explain(summary: dict) -> str:
             f"already at {best_p:g}, the switching run starts at {p0:g}."
         ]
         if first is not None and first["time"] == 0:
-            going = first["candidates"].get(best_p)
-            if going is not None and np.isfinite(going):
-                text.append(
-                    f"At its first decision the policy predicted that going from {p0:g} to "
-                    f"{best_p:g} would cost {_fmt(going)}, against {_fmt(first['predicted'])} "
-                    f"for {first['to']:g}, its choice: "
-                    + (
-                        "so it was right not to go there."
-                        if going > first["predicted"]
-                        else "yet it chose otherwise (the transfer cost decided)."
-                    )
-                )
-            elif going is not None:
-                text.append(
-                    f"At its first decision the MPC along the transfer from {p0:g} to "
-                    f"{best_p:g} was infeasible."
-                )
+            text.append(_first_decision(first, p0, best_p))
+        text = [t for t in text if t]
         paragraphs.append(" ".join(text))
     elif best_p != p0 or sw <= best:
         paragraphs.append(
@@ -114,37 +107,7 @@ def explain(summary: dict) -> str:
 
     preds = [q for q in summary.get("predictions", []) if q["time"] == 0 and not q["later_moves"]]
     if preds:
-        worst = max(abs(q["relative_difference"]) for q in preds)
-        items = ", ".join(
-            f"{_fmt(q['predicted'])} → {_fmt(q['closed_loop'])} "
-            + (
-                f"({q['from']:g} to {q['to']:g})"
-                if q["to"] != q["from"]
-                else f"(staying at {q['from']:g})"
-            )
-            for q in preds
-        )
-        text = (
-            f"**Predicted against closed-loop costs.** The policy (30) scores each candidate "
-            f"by the cost the {n_modes}-mode MPC predicts from where the arm is, over its "
-            f"horizon and the dual-mode tail after it. For the choice of each first decision "
-            f"the prediction and the closed loop on the high-fidelity plant, over "
-            f"{summary['steps']} samples: {items}"
-        )
-        if worst <= PREDICTION_TOLERANCE:
-            text += (
-                f". They agree to {100 * worst:.2g} %. So the greedy one-horizon scoring "
-                "predicts what a choice will cost: it is not what makes a switching run "
-                "cost more than a fixed one."
-            )
-        else:
-            text += (
-                f". They differ by up to {100 * worst:.2g} %, so here the predictions are not "
-                "the closed-loop costs: a short run stops counting at its last sample while "
-                "a prediction counts the whole tail; or the model's error, or slack the plan "
-                "paid for, shows."
-            )
-        paragraphs.append(text)
+        paragraphs.append(_predictions(preds, summary))
 
     for row in summary.get("unstable_nodes", []):
         p, n = row["position"], row["mode"]
@@ -177,6 +140,145 @@ def explain(summary: dict) -> str:
     return "\n\n".join(paragraphs)
 
 
+def _first_decision(first: dict, p0: float, best_p: float) -> str:
+    """What the first decision predicted for going to ``best_p``, and why it did not."""
+    going = first["candidates"].get(best_p)
+    chosen = first["predicted"]
+    to = first["to"]
+    if going is None:
+        return ""
+    if not np.isfinite(going):
+        return (
+            f"At its first decision the MPC along the transfer from {p0:g} to {best_p:g} "
+            "was infeasible."
+        )
+    if to == best_p:
+        return (
+            f"At its first decision the policy did choose {best_p:g} (predicted cost "
+            f"{_fmt(chosen)}); the switching run costs more because its arm starts at "
+            f"{p0:g} and must travel."
+        )
+    what = "staying at" if to == p0 else "going to"
+    head = (
+        f"At its first decision the policy predicted that going from {p0:g} to {best_p:g} "
+        f"would cost {_fmt(going)}, against {_fmt(chosen)} for {what} {to:g}, the position "
+        "it chose"
+    )
+    if going > chosen * (1 + 1e-9):
+        return head + ": so the MPC's own prediction kept it from going there."
+    transfer = first.get("transfer_costs", {})
+    w_going, w_chosen = transfer.get(best_p), transfer.get(to)
+    why = "the transfer cost w J_dmoc decided"
+    if w_going is not None and w_chosen is not None:
+        why += f" ({_fmt(w_going)} to go to {best_p:g}, {_fmt(w_chosen)} for its choice)"
+    level = "the same" if going >= chosen * (1 - 1e-9) else "a lower"
+    return head + f": {best_p:g} had {level} predicted MPC cost, and {why}."
+
+
+def _predictions(preds: list[dict], summary: dict) -> str:
+    """The paragraph that sets each first decision's prediction against its closed loop."""
+    n_modes = summary["scenario"]["n_modes"]
+    items = ", ".join(
+        f"{_fmt(q['predicted'])} → {_fmt(q['closed_loop'])} "
+        + (
+            f"({q['from']:g} to {q['to']:g})"
+            if q["to"] != q["from"]
+            else f"(staying at {q['from']:g})"
+        )
+        for q in preds
+    )
+    text = (
+        f"**Predicted against closed-loop costs.** The policy (30) scores each candidate "
+        f"by the cost the {n_modes}-mode MPC predicts from where the arm is, over its "
+        f"horizon and the dual-mode tail after it. For the choice of each first decision "
+        f"the prediction and the closed loop on the high-fidelity plant, over "
+        f"{summary['steps']} samples: {items}"
+    )
+    worst = max(abs(q["relative_difference"]) for q in preds)
+    if worst <= PREDICTION_TOLERANCE:
+        return text + (
+            f". They agree to {100 * worst:.2g} %. So the greedy one-horizon scoring "
+            "predicts what a choice will cost: it is not what makes a switching run "
+            "cost more than a fixed one."
+        )
+    # closed loop / prediction, or its inverse: the factor between the two, >= 1
+    factors = [
+        max(r, 1 / r) if 0 < r < np.inf else np.inf
+        for r in (q["relative_difference"] + 1 for q in preds)
+    ]
+    if max(factors) >= FACTOR_FROM:
+        text += f". They differ by a factor of up to {max(factors):.3g}"
+    else:
+        text += f". They differ by up to {100 * worst:.2g} %"
+    failed = _failed_runs(summary)
+    if failed:
+        return text + (
+            f": the closed loop did not stabilize ({', '.join(failed)}), while each "
+            "prediction is the cost of a plan that does."
+        )
+    return text + (
+        ", so here the predictions are not the closed-loop costs: a short run stops "
+        "counting at its last sample while a prediction counts the whole tail; or the "
+        "model's error, or slack the plan paid for, shows."
+    )
+
+
+def _failed_runs(summary: dict) -> list[str]:
+    """The runs that did not stabilize, by name (see ``results.run_problems``)."""
+    kinds = ("not_stabilized", "growing")
+    return list(dict.fromkeys(p["run"] for p in summary.get("problems", []) if p["kind"] in kinds))
+
+
+def problems_paragraph(summary: dict) -> str:
+    """The summary's first lines: every run that went wrong and how, or that none did."""
+    problems = summary.get("problems")
+    if problems is None:
+        return ""
+    if not problems:
+        return (
+            "**Every closed loop stabilized**, with optimal MPC solves and the plant's "
+            "x(ζ_c) within the bounds plus the slack its MPC planned."
+        )
+    runs = list(dict.fromkeys(p["run"] for p in problems))
+    failed = _failed_runs(summary)
+    total = len(summary["runs"]) + sum(
+        1 for r in summary.get("fair") or [] if r["start"] != summary["scenario"]["start_position"]
+    )
+    head = (
+        f"**Problems: {len(failed)} of the {total} closed loops did not stabilize.**"
+        if failed
+        else f"**Problems in {len(runs)} closed loop{'s' if len(runs) > 1 else ''}.**"
+    )
+    lines = [head + " Read the comparisons below with this in mind.", ""]
+    lines += [f"- {p['run']}: {p['message']}" for p in problems]
+    return "\n".join(lines)
+
+
+def scenario_line(summary: dict) -> str:
+    """The header's line naming every scenario field that differs from the paper's."""
+    diff = summary.get("differs_from_paper")
+    if diff is None:
+        return ""
+    if not diff:
+        return "Scenario: the paper's (§III), every field."
+    return (
+        "Scenario: the paper's (§III) except "
+        + ", ".join(
+            f"{name} = {_value(d['value'])} (paper: {_value(d['paper'])})"
+            for name, d in diff.items()
+        )
+        + "."
+    )
+
+
+def _value(v) -> str:
+    if isinstance(v, list | tuple):
+        return "(" + ", ".join(_value(x) for x in v) + ")"
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
 def _sub(n: int) -> str:
     return str(n).translate(str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉"))
 
@@ -184,9 +286,11 @@ def _sub(n: int) -> str:
 def markdown(summary: dict) -> str:
     """The whole ``summary.md``: the fair comparison, every run, the text, the w table."""
     sc = summary["scenario"]
-    lines = [
-        "# Paper study: does moving the actuator pay?",
-        "",
+    lines = ["# Paper study: does moving the actuator pay?", ""]
+    first = problems_paragraph(summary)
+    if first:
+        lines += [first, ""]
+    lines += [
         f"{summary['steps']} samples ({summary['time']:g} time units), a "
         f"{sc['n_modes']}-mode MPC on the high-fidelity plant ({sc['plant']}, "
         f"{sc['plant_resolution']}), positions "
@@ -195,6 +299,8 @@ def markdown(summary: dict) -> str:
         "Σ Q‖x‖²_L2 + R u² on the plant's state.",
         "",
     ]
+    if scenario_line(summary):
+        lines += [scenario_line(summary), ""]
     fair = summary.get("fair") or []
     if fair:
         lines += [
