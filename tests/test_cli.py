@@ -140,7 +140,7 @@ def test_an_internal_error_prints_one_line_and_points_at_debug(tmp_path, capsys,
     assert main(argv) == 1
     err = capsys.readouterr().err
     assert "--debug" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
-    assert [p.name for p in out.iterdir()] == [".workbench.lock"]  # nothing half-written
+    assert list(out.iterdir()) == []  # nothing half-written, no lock left
     monkeypatch.setattr(report, "prepared", broken)  # fail sooner this time
     assert main([*argv, "--debug"]) == 1
     assert "Traceback" in capsys.readouterr().err
@@ -183,7 +183,7 @@ def test_an_interrupted_run_leaves_the_folder_as_it_was(tmp_path, signum):
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signum and b"Traceback" not in err  # 130 or 143
-    after = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".workbench.lock"}
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
     assert after == before
 
 
@@ -216,7 +216,7 @@ def test_a_signal_lost_while_the_workers_fork_still_stops_the_run(tmp_path):
     )
     assert "Exception ignored" in proc.stderr, proc.stderr  # where the signal was lost
     assert proc.returncode == 143, proc.stderr  # 128 + SIGTERM
-    after = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".workbench.lock"}
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
     assert after == before
 
 
@@ -273,7 +273,7 @@ def _earlier_run(out: Path) -> dict:
 
 
 def _as_it_was(out: Path, before: dict) -> bool:
-    return {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".workbench.lock"} == before
+    return {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
 _SMALL = ["--steps", "2", "--no-progress", "--jobs", "1", "--positions", "0.1"]

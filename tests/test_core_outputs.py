@@ -116,7 +116,7 @@ def test_commit_places_every_file_and_removes_the_previous_runs_leftovers(tmp_pa
         placed = run.commit()
     assert [p.name for p in placed][-1] == "summary.json"  # the summary comes last
     names = sorted(p.name for p in out.iterdir())
-    assert names == [".workbench.lock", "a.png", "b.png", "notes.txt", "summary.json"]
+    assert names == ["a.png", "b.png", "notes.txt", "summary.json"]  # no lock left behind
     assert (out / "a.png").read_text() == "A2"
     listed = json.loads((out / "summary.json").read_text())["run"]["files"]
     assert {f["name"]: f["sha256"] for f in listed} == {
@@ -132,8 +132,8 @@ def test_an_aborted_run_leaves_the_folder_as_it_was(tmp_path):
     with pytest.raises(KeyboardInterrupt), RunFolder(out) as run:
         _stage(run, {"a.png": "new"})
         raise KeyboardInterrupt
-    after = {p.name: p.read_text() for p in out.iterdir() if p.name != ".workbench.lock"}
-    assert after == before
+    after = {p.name: p.read_text() for p in out.iterdir()}
+    assert after == before  # and no lock file left
 
 
 def test_a_commit_that_dies_midway_leaves_the_folder_marked_incomplete(tmp_path, monkeypatch):
@@ -216,3 +216,49 @@ def test_the_commit_calls_back_once_every_file_is_placed_with_signals_still_held
         atomic_write_text(run.staged("summary.json"), "{}")
         run.commit(on_commit=on_commit)
     assert seen == [(True, [".workbench.lock", "a.txt", "summary.json"])]
+
+
+def test_no_lock_file_stays_and_a_held_folder_is_still_refused(tmp_path):
+    out = tmp_path / "o"
+    with RunFolder(out):
+        assert (out / outputs.LOCK_NAME).exists()
+        with pytest.raises(outputs.OutputError, match="in use by another run"):
+            RunFolder(out).open()
+    assert list(out.iterdir()) == []
+    with RunFolder(out):  # the next run takes the folder again
+        with pytest.raises(outputs.OutputError, match="in use by another run"):
+            RunFolder(out).open()
+    assert list(out.iterdir()) == []
+
+
+def test_a_run_that_opened_the_lock_before_its_removal_takes_the_new_one(tmp_path, monkeypatch):
+    """The race of removing a lock file: B opens it, A removes it and lets go, B locks it.
+
+    B then holds a lock on a file without a name, which a third run C would not see: B
+    must notice and lock the file at the lock's path instead, so that C is refused.
+    """
+    import fcntl
+
+    out = tmp_path / "o"
+    first = RunFolder(out).open()
+    path = out / outputs.LOCK_NAME
+    stale = open(path, "a+")  # noqa: SIM115 - B opened the file while A held it
+    calls = []
+
+    def open_as_a_ends(name, *args, **kwargs):
+        calls.append(name)
+        if len(calls) == 1:
+            first.close()  # A ends between B's open and B's lock
+            return stale
+        return open(name, *args, **kwargs)
+
+    monkeypatch.setattr(outputs, "open", open_as_a_ends, raising=False)
+    run = RunFolder(out).open()
+    monkeypatch.undo()
+    assert len(calls) == 2 and stale.closed  # B dropped the nameless file, took the new
+    held, there = os.fstat(run._lock.fileno()), os.stat(path)
+    assert (held.st_dev, held.st_ino) == (there.st_dev, there.st_ino)
+    with open(path) as third, pytest.raises(BlockingIOError):  # C cannot lock it
+        fcntl.flock(third.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    run.close()
+    assert not path.exists()

@@ -11,7 +11,9 @@ makes them appear together:
 1. :meth:`RunFolder.open` checks the folder (not empty-named, not a file, writable),
    takes an exclusive lock (``fcntl.flock`` on ``DIR/.workbench.lock``; a second run
    into the same folder is refused with a clear message) and creates a hidden staging
-   folder ``DIR/.staging-<pid>``.
+   folder ``DIR/.staging-<pid>``. The lock file is removed when the run ends (while it
+   is still locked: a run that opened it meanwhile sees that it is gone and locks the
+   one there then), so no lock file stays behind.
 2. Every file is rendered into the staging folder.
 3. :meth:`RunFolder.commit` writes the marker ``DIR/INCOMPLETE``, removes the files of
    the previous run (those its ``summary.json`` lists), renames the staged files into
@@ -37,8 +39,10 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-#: Name of the lock file inside an output folder.
+#: Name of the lock file inside an output folder; it exists only while a run holds it.
 LOCK_NAME = ".workbench.lock"
+#: How often a run re-takes a lock file that its holder removed meanwhile.
+LOCK_ATTEMPTS = 100
 #: Marker present in an output folder while a run commits its files.
 INCOMPLETE_NAME = "INCOMPLETE"
 #: The summary that lists a run's files; written last.
@@ -219,28 +223,52 @@ class RunFolder:
     # -- lock and staging -------------------------------------------------------------
     def open(self) -> RunFolder:
         self.out.mkdir(parents=True, exist_ok=True)
-        lock = open(self.out / LOCK_NAME, "a+")  # noqa: SIM115 (held until close)
-        try:
-            fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            lock.close()
-            if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise OutputError(
-                    f"{self.flag} {str(self.out)!r} is in use by another run (it holds "
-                    f"{LOCK_NAME}); wait for it to finish or choose another folder"
-                ) from None
-            raise
-        self._lock = lock
+        self._lock = self._take_lock()
         for old in self.out.glob(".staging-*"):  # left by a run that was killed
             shutil.rmtree(old, ignore_errors=True)
         self.staging = Path(tempfile.mkdtemp(dir=self.out, prefix=f".staging-{os.getpid()}-"))
         return self
+
+    def _take_lock(self):
+        """Open and lock ``DIR/.workbench.lock``; refuse if another run holds it.
+
+        The run that holds the lock removes the file before it lets go of it (see
+        :meth:`close`), so a run that opened the file just before may lock a file that no
+        longer has a name: after locking, the file open here must still be the one at
+        the lock's path, or the lock is taken again on the file there now.
+        """
+        path = self.out / LOCK_NAME
+        for _ in range(LOCK_ATTEMPTS):
+            lock = open(path, "a+")  # noqa: SIM115 (held until close)
+            try:
+                fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as err:
+                lock.close()
+                if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise OutputError(
+                        f"{self.flag} {str(self.out)!r} is in use by another run (it holds "
+                        f"{LOCK_NAME}); wait for it to finish or choose another folder"
+                    ) from None
+                raise
+            if _same_file(lock, path):
+                return lock
+            lock.close()  # its holder removed it meanwhile: lock the one there now
+        raise OutputError(
+            f"{self.flag} {str(self.out)!r}: other runs keep taking {LOCK_NAME}; "
+            "wait for them to finish or choose another folder"
+        )
 
     def close(self) -> None:
         if self.staging is not None:
             shutil.rmtree(self.staging, ignore_errors=True)
             self.staging = None
         if self._lock is not None:
+            # No lock file stays behind: remove it while it is still held, so that no
+            # other run can hold it at the same moment; a run that opened it before
+            # the removal finds that it is gone once it gets the lock (_take_lock).
+            if _same_file(self._lock, self.out / LOCK_NAME):
+                with contextlib.suppress(FileNotFoundError):
+                    (self.out / LOCK_NAME).unlink()
             fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
             self._lock.close()
             self._lock = None
@@ -302,6 +330,16 @@ class RunFolder:
             if on_commit is not None:
                 on_commit()
         return placed
+
+
+def _same_file(handle, path: Path) -> bool:
+    """Whether the open file ``handle`` is the file at ``path`` (which may be gone)."""
+    try:
+        there = os.stat(path)
+    except FileNotFoundError:
+        return False
+    here = os.fstat(handle.fileno())
+    return (here.st_dev, here.st_ino) == (there.st_dev, there.st_ino)
 
 
 def previous_run_files(out: Path) -> list[str]:
