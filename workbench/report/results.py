@@ -233,16 +233,19 @@ def run_problems(hist: History, scenario: Scenario) -> list[dict]:
     T = nu.size - 1
     problems = []
     start, end = float(nu[0]), float(nu[-1])
+    k = min(GROWTH_WINDOW, T)
+    growing = k > 0 and end > (1 + GROWTH_TOLERANCE) * nu[-1 - k] and end > GROWTH_FLOOR * start
     if not end < STABILIZED_FRACTION * start:
+        falling = k > 0 and end < nu[-1 - k]
         problems.append(
             {
                 "kind": "not_stabilized",
-                "message": f"does not stabilize: its L2 norm ends at {end:.3g} after {T} "
-                f"samples, not below {STABILIZED_FRACTION:g} x the start's {start:.3g}",
+                "message": f"does not stabilize in its {T} samples: its L2 norm ends at "
+                f"{end:.3g}, not below {STABILIZED_FRACTION:g} x the start's {start:.3g}"
+                + (" (it is falling at the end: a longer run may get there)" if falling else ""),
             }
         )
-    k = min(GROWTH_WINDOW, T)
-    if k > 0 and end > (1 + GROWTH_TOLERANCE) * nu[-1 - k] and end > GROWTH_FLOOR * start:
+    if growing:
         problems.append(
             {
                 "kind": "growing",

@@ -210,11 +210,19 @@ def _predictions(preds: list[dict], summary: dict) -> str:
         text += f". They differ by a factor of up to {max(factors):.3g}"
     else:
         text += f". They differ by up to {100 * worst:.2g} %"
-    failed = _failed_runs(summary)
-    if failed:
+    failed = set(_failed_runs(summary))
+    p0 = summary["scenario"]["start_position"]
+    above = [
+        f"{q['from']:g}"
+        for q in preds
+        if q["closed_loop"] > q["predicted"]
+        and ("switching" if q["from"] == p0 else f"switching from {q['from']:g}") in failed
+    ]
+    if above:
         return text + (
-            f": the closed loop did not stabilize ({', '.join(failed)}), while each "
-            "prediction is the cost of a plan that does."
+            f": the closed loop from {', '.join(above)} did not stabilize and cost more than "
+            "predicted, while each prediction is the cost of a plan that stabilizes the "
+            "MPC's model (the plant has what the model leaves out)."
         )
     return text + (
         ", so here the predictions are not the closed-loop costs: a short run stops "
