@@ -4,6 +4,7 @@
     python3 tasks.py notebooks               # install Jupyter to open the notebooks
     python3 tasks.py site [--out DIR]        # the course site: every notebook as a page
     python3 tasks.py test [pytest args]      # lint, format, import layers and the whole suite
+    python3 tasks.py TASK --help             # the help of the command TASK runs (no banner)
 
 On first use it creates the project's own virtual environment in ``.venv`` and installs
 what the task needs, no more: ``reproduce`` the runtime dependencies, ``notebooks`` and
@@ -144,16 +145,48 @@ def _write_nbconvert_config() -> None:
     NBCONVERT_CONFIG.write_text(NBCONVERT_CONFIG_TEXT, encoding="utf-8")
 
 
+#: Options that ask for help: with one of them a task runs nothing but its help.
+HELP = ("-h", "--help")
+
+
+def usage() -> str:
+    """The usage: this file's docstring, which lists every task."""
+    return (__doc__ or "").strip() + "\n"
+
+
 def main(argv: list[str]) -> None:
+    """Run the task ``argv[0]`` with the options ``argv[1:]``; exit with its status.
+
+    ``--help`` (or ``-h``) alone prints the tasks and exits with 0; no task, or an
+    unknown one, prints the tasks to stderr and exits with 2. ``TASK --help`` prepares
+    the environment like the task would (installing what it needs the first time, so
+    that the help shown is the installed command's), then shows that command's help:
+    no banner, no lint, nothing run.
+    """
+    if argv and argv[0] in HELP:
+        print(usage(), end="")
+        sys.exit(0)
     if not argv or argv[0] not in NEEDS:
-        sys.exit(__doc__)
+        if argv:
+            import difflib
+
+            close = difflib.get_close_matches(argv[0], list(NEEDS), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            print(f"tasks.py: unknown task {argv[0]!r}{hint}", file=sys.stderr)
+        else:
+            print("tasks.py: no task given", file=sys.stderr)
+        print(usage(), end="", file=sys.stderr)
+        sys.exit(2)
     task, rest = argv[0], argv[1:]
+    asks_help = any(a in HELP for a in rest)
     ensure_venv(NEEDS[task])
-    if RUN_TIME[task]:
+    if RUN_TIME[task] and not asks_help:
         print(f"Running {task}: {RUN_TIME[task]} on 2 cores.", flush=True)
     env_py = str(PY)
     if task == "reproduce":
         _run(env_py, "-m", "workbench", "reproduce", *(rest or ["--out", "figures"]))
+    elif task == "notebooks" and asks_help:
+        print("tasks.py notebooks: installs the notebooks extra into .venv; no options.")
     elif task == "notebooks":
         print(
             "Jupyter is installed. Open the notebooks with\n"
@@ -167,6 +200,9 @@ def main(argv: list[str]) -> None:
         # oversubscription makes dense expm/solves many times slower on a busy machine.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
         os.environ.setdefault("OMP_NUM_THREADS", "1")
+        if asks_help:  # pytest's help, and nothing else
+            _run(env_py, "-m", "pytest", *rest)
+            return
         _run(env_py, "-m", "ruff", "check", ".")
         _run(env_py, "-m", "ruff", "format", "--check", ".")
         # the subpackages' layers ([tool.importlinter] in pyproject.toml; docs/architecture.md)

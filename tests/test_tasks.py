@@ -122,3 +122,49 @@ def test_the_main_job_imports_without_the_notebooks_extra():
     )
     assert run.returncode == 0, run.stderr[-2000:]
     assert "--out" in run.stdout
+
+
+def _tasks_py(*argv: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "tasks.py"), *argv],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+
+
+def test_help_lists_the_tasks_and_an_unknown_task_is_named():
+    run = _tasks_py("--help")
+    assert run.returncode == 0, run.stderr
+    for task in ("reproduce", "notebooks", "site", "test"):
+        assert f"python3 tasks.py {task}" in run.stdout
+    run = _tasks_py("repro")
+    assert run.returncode == 2
+    assert "unknown task 'repro' (did you mean 'reproduce'?)" in run.stderr
+    assert "python3 tasks.py reproduce" in run.stderr  # and the tasks there are
+    run = _tasks_py()
+    assert run.returncode == 2 and "no task given" in run.stderr
+
+
+@pytest.mark.parametrize(
+    "task, command",
+    [
+        ("reproduce", ["-m", "workbench", "reproduce", "--help"]),
+        ("site", ["-m", "workbench.site", "--help"]),
+        ("test", ["-m", "pytest", "--help"]),
+    ],
+)
+def test_task_help_shows_the_commands_help_and_runs_nothing_else(tasks, capsys, task, command):
+    """``TASK --help``: the environment is prepared as for the task, then only the help."""
+    tasks.main([task, "--help"])
+    out = capsys.readouterr().out
+    assert "Running" not in out  # no banner
+    runs = [c for c in tasks.calls if c[1:4] != ["-m", "pip", "install"]]
+    assert runs == [[str(tasks.PY), *command]]  # no ruff, no lint-imports, no run
+
+
+def test_a_task_without_help_prints_its_banner(tasks, capsys):
+    tasks.main(["reproduce", "--out", "o"])
+    assert "Running reproduce: about" in capsys.readouterr().out
+    assert tasks.calls[-1] == [str(tasks.PY), "-m", "workbench", "reproduce", "--out", "o"]
