@@ -109,6 +109,41 @@ def test_bad_input_exits_2_with_one_line_naming_the_flag(tmp_path, capsys, argv,
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize(
+    ("argv", "suggestion"),
+    [
+        (["--step", "100"], "--steps"),  # an abbreviation is refused, not taken as --steps
+        (["--etaa", "2"], "--eta"),
+        (["--no-prog"], "--no-progress"),
+        (["--start-positon=0.5"], "--start-position"),
+    ],
+)
+def test_an_unknown_or_abbreviated_option_gets_reproduces_usage_and_a_suggestion(
+    tmp_path, capsys, argv, suggestion
+):
+    line = _refused(capsys, "--out", str(tmp_path / "o"), *argv)
+    assert f"unrecognized arguments: {' '.join(argv)} (did you mean {suggestion}?)" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_no_parser_accepts_abbreviations(capsys):
+    parser = build_parser()
+    subs = parser._subparsers._group_actions[0].choices
+    assert not parser.allow_abbrev and set(subs) == {"reproduce", "sweep"}
+    assert not any(sub.allow_abbrev for sub in subs.values())
+    with pytest.raises(SystemExit) as info:
+        main(["sweep", "--grid", "eta=1,2", "--out", "o", "--step", "3"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.startswith("usage: python -m workbench sweep")
+    assert "unrecognized arguments: --step 3 (did you mean --steps?)" in err
+
+
+def test_positions_without_their_start_say_which_option_to_add(tmp_path, capsys):
+    line = _refused(capsys, "--out", str(tmp_path / "o"), "--positions", "0.2,0.5,0.8")
+    assert "--start-position must be one of positions (0.2, 0.5, 0.8), got 0.1" in line
+    assert line.endswith("give --start-position too, e.g. --start-position 0.2")
+
+
 @pytest.mark.parametrize("argv", [["--eta", "20"], ["--u-bounds=0,0"], ["--horizon", "1"]])
 def test_an_infeasible_start_is_refused_before_any_file(tmp_path, capsys, argv):
     line = _refused(capsys, "--out", str(tmp_path / "o"), *argv)

@@ -264,7 +264,14 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     try:
         return scenario_from_dict({**dataclasses.asdict(sc), **overrides})
     except ValueError as err:
-        raise BadInput(_flag_message(str(err))) from None
+        message = _flag_message(str(err))
+        if message.startswith("--start-position must be one of positions") and (
+            "positions" in overrides and "start_position" not in overrides
+        ):  # --positions without --start-position: the paper's 0.1 is no longer one
+            message += (
+                f"; give --start-position too, e.g. --start-position {overrides['positions'][0]:g}"
+            )
+        raise BadInput(message) from None
 
 
 def _steps(text: str) -> int:
