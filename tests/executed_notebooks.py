@@ -210,6 +210,9 @@ def readme_html_page(tmp_path_factory: pytest.TempPathFactory) -> Path:
                 timeout=10 * CELL_TIMEOUT,
             )
             assert run.returncode == 0, run.stderr[-3000:]
+            # the two warnings that told a user nothing (tests/test_warnings.py) stay away
+            for noise in ("running over TCP without encryption", "Alternative text is missing"):
+                assert noise not in run.stderr, run.stderr[-3000:]
             assert _executed_by_export(page).exists(), "the export saved no executed notebook"
             _export_seconds(page).write_text(repr(time.perf_counter() - t0))
         _PAGE.append(page)

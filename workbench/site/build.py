@@ -36,7 +36,13 @@ from urllib.parse import unquote
 import nbformat
 
 from workbench import __version__
-from workbench.site.html import MATHJAX_COMPONENT, html_exporter, mathjax_file, notebook_title
+from workbench.site.html import (
+    MATHJAX_COMPONENT,
+    html_exporter,
+    kernel_encryption,
+    mathjax_file,
+    notebook_title,
+)
 
 #: Seconds a notebook cell may take before the build fails.
 CELL_TIMEOUT = 600
@@ -101,10 +107,16 @@ def execute_notebook(path: Path, timeout: int = CELL_TIMEOUT):
                 display_name=f"Python ({sys.executable})",
                 language="python",
                 name=kernel_name,
+                metadata={"supported_encryption": ["curve"]},  # ipykernel reads the keys
             )
 
     nb = nbformat.read(path, as_version=4)
-    km = KernelManager(kernel_name="python3", kernel_spec_manager=ThisInterpreter())
+    km = KernelManager(
+        kernel_name="python3",
+        kernel_spec_manager=ThisInterpreter(),
+        # encrypted kernel messages, and no warning at every kernel start that they are not
+        transport_encryption=kernel_encryption(),
+    )
     client = nbclient.NotebookClient(
         nb,
         km=km,

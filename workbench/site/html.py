@@ -38,6 +38,8 @@ MATHJAX_COMPONENT = "tex-svg-full.js"
 WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"
 #: Static alternatives a widget view may carry, in nbconvert's order of preference.
 STATIC_FALLBACKS = ("text/html", "image/svg+xml", "image/png", "image/jpeg")
+#: The outputs the page shows as an ``<img>``, which get an alternative text.
+IMAGES = ("image/svg+xml", "image/png", "image/jpeg")
 
 
 def mathjax_file() -> Path:
@@ -101,18 +103,46 @@ class OfflinePage(Preprocessor):
         nb.metadata.pop("widgets", None)
         if "title" not in nb.metadata and notebook_title(nb)[0]:
             nb.metadata["title"] = notebook_title(nb)[0]
+        section, figures = "", 0
         for cell in nb.cells:
+            if cell.cell_type == "markdown":
+                section = _last_heading(cell.source) or section
             if "outputs" in cell:
                 cell.outputs = _coalesce_streams(cell.outputs)
             for output in cell.get("outputs", []):
                 data = output.get("data", {})
                 if WIDGET_VIEW in data and any(k in data for k in STATIC_FALLBACKS):
                     del data[WIDGET_VIEW]
+                if any(k in data for k in IMAGES):  # its alt text (the template reads it)
+                    figures += 1
+                    output.setdefault("metadata", {})["workbench_alt"] = f"Figure {figures}" + (
+                        f", in “{section}”" if section else ""
+                    )
         if self.mathjax_src:
             resources["workbench_mathjax"] = {"src": self.mathjax_src}
         else:
             resources["workbench_mathjax"] = {"inline": mathjax_inline()}
         return nb, resources
+
+
+def _last_heading(source: str) -> str:
+    """The text of the last Markdown heading in ``source``, or ``""``."""
+    headings = [ln.lstrip("#").strip() for ln in source.splitlines() if ln.startswith("#")]
+    return headings[-1] if headings else ""
+
+
+def kernel_encryption() -> str:
+    """The kernel manager's ``transport_encryption``: ``"auto"`` where ZeroMQ has CURVE.
+
+    With it the kernel manager gives each kernel CurveZMQ keys, so the kernel's
+    messages are encrypted, and ipykernel no longer warns at every start that it is
+    "running over TCP without encryption" (a warning every nbconvert and site run
+    printed, about a local kernel the user never chose to start). Without CURVE in
+    ZeroMQ the policy stays "disabled" and the warning, then true, stays.
+    """
+    import zmq
+
+    return "auto" if zmq.has("curve") else "disabled"
 
 
 def _coalesce_streams(outputs: list) -> list:
@@ -149,6 +179,9 @@ def configure(c) -> None:
     """
     c.HTMLExporter.extra_template_basedirs = [str(TEMPLATE_BASEDIR)]
     c.HTMLExporter.template_name = TEMPLATE_NAME
+    # --execute: encrypted kernel messages, and no warning that they are not (see
+    # kernel_encryption)
+    c.KernelManager.transport_encryption = kernel_encryption()
     # Config given to HTMLExporter reaches its subclasses too; keep the slides' own.
     c.SlidesExporter.template_name = "reveal"
 
