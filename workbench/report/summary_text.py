@@ -5,6 +5,13 @@ paragraphs of ``summary.md`` and :func:`markdown` into the whole Markdown page. 
 number, position and mode count in the text comes from the summary, so no sentence can
 go stale when the scenario changes (``tests/test_report.py`` changes ``--n-modes`` and
 ``--positions`` and checks that the text follows).
+
+The page opens with :func:`problems_paragraph`: every closed loop that went wrong
+(``results.run_problems``: not stabilized, a growing norm, non-optimal solves,
+fallbacks, a violation beyond the slack), or the statement that none did; the header
+then names every scenario field that differs from the paper's (:func:`scenario_line`).
+A gap between a prediction and its closed loop is a percentage below a factor of
+:data:`FACTOR_FROM` and a factor from there on.
 """
 
 from __future__ import annotations
@@ -292,7 +299,8 @@ def _sub(n: int) -> str:
 
 
 def markdown(summary: dict) -> str:
-    """The whole ``summary.md``: the fair comparison, every run, the text, the w table."""
+    """The whole ``summary.md``: the problems first, the scenario, the fair comparison,
+    every run, the text, the w table."""
     sc = summary["scenario"]
     lines = ["# Paper study: does moving the actuator pay?", ""]
     first = problems_paragraph(summary)
