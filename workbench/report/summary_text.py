@@ -252,7 +252,8 @@ def problems_paragraph(summary: dict) -> str:
     if not problems:
         return (
             "**Every closed loop stabilized**, with optimal MPC solves and the plant's "
-            "x(ζ_c) within the bounds plus the slack its MPC planned."
+            "x(ζ_c) within the bounds plus the slack its MPC planned (to 2 % of the "
+            "bounds' width: the model's error at ζ_c)."
         )
     runs = list(dict.fromkeys(p["run"] for p in problems))
     failed = _failed_runs(summary)
@@ -265,7 +266,10 @@ def problems_paragraph(summary: dict) -> str:
         else f"**Problems in {len(runs)} closed loop{'s' if len(runs) > 1 else ''}.**"
     )
     lines = [head + " Read the comparisons below with this in mind.", ""]
-    lines += [f"- {p['run']}: {p['message']}" for p in problems]
+    lines += [  # one line per run
+        f"- {run}: " + "; ".join(p["message"] for p in problems if p["run"] == run)
+        for run in runs
+    ]
     return "\n".join(lines)
 
 
