@@ -363,6 +363,10 @@ def test_a_one_mode_mpc_does_not_stabilize_and_every_output_says_so(tmp_path, ca
     assert "fixed 0.1: does not stabilize in its 30 samples: its L2 norm ends at " in head
     assert f"ends at {h.l2_norm[-1]:.3g}, not below 0.5 x the start's {h.l2_norm[0]:.3g}" in head
     assert "fixed 0.5" not in head
+    # the verdict, read on its own (notebook 04 prints it), says so first too
+    assert summary["verdict"].startswith(
+        "**Read with care.** 2 closed loops did not stabilize (switching, fixed 0.1)"
+    )
     assert "n_modes = 1 (paper: 15)" in md and "plant_resolution = 61 (paper: 401)" in md
     assert "positions = (0.1, 0.5) (paper: (0.1, 0.3, 0.5, 0.7, 0.9))" in md
     # predictions against the closed loop, uncapped, and given as a factor
@@ -430,6 +434,7 @@ def test_the_papers_story_has_no_problems_and_its_numbers_are_the_runs():
     md = report.summary_text.markdown(summary)
     assert summary["problems"] == []
     assert _md_head(md).startswith("**Every closed loop stabilized**")
+    assert "Read with care" not in summary["verdict"]
     assert summary["differs_from_paper"] == {
         "positions": {"value": (0.1, 0.5, 0.9), "paper": (0.1, 0.3, 0.5, 0.7, 0.9)},
         "plant_resolution": {"value": 61, "paper": 401},

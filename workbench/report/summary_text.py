@@ -38,7 +38,8 @@ def _fmt(x: float) -> str:
 def explain(summary: dict) -> str:
     """The summary's text, written from the numbers in ``summary`` alone.
 
-    Four paragraphs: does moving pay (the fair comparison); the best fixed run and the
+    A warning first if a closed loop went wrong (``summary["problems"]``); then four
+    paragraphs: does moving pay (the fair comparison); the best fixed run and the
     start-position effect; how well the policy's predicted costs matched the closed
     loop; Remark 1, if a prespecified position sits on a node of an unstable mode.
     """
@@ -49,6 +50,21 @@ def explain(summary: dict) -> str:
     stay = runs[f"fixed {p0:g}"]["cost"]
     best = runs[f"fixed {best_p:g}"]["cost"]
     paragraphs = []
+    problems = summary.get("problems") or []
+    if problems:  # the verdict is read on its own too (notebook 04): it says so first
+        failed = _failed_runs(summary)
+        others = [r for r in dict.fromkeys(p["run"] for p in problems) if r not in failed]
+        text = "**Read with care.**"
+        if failed:
+            many = len(failed) > 1
+            text += (
+                f" {len(failed)} closed loop{'s' if many else ''} did not stabilize "
+                f"({', '.join(failed)}): {'their costs are' if many else 'its cost is'} not "
+                "that of a stabilized plant."
+            )
+        if others:
+            text += f" Problems in {', '.join(others)} too (see `problems`)."
+        paragraphs.append(text)
 
     fair = summary.get("fair") or []
     if fair:
@@ -267,8 +283,7 @@ def problems_paragraph(summary: dict) -> str:
     )
     lines = [head + " Read the comparisons below with this in mind.", ""]
     lines += [  # one line per run
-        f"- {run}: " + "; ".join(p["message"] for p in problems if p["run"] == run)
-        for run in runs
+        f"- {run}: " + "; ".join(p["message"] for p in problems if p["run"] == run) for run in runs
     ]
     return "\n".join(lines)
 
