@@ -64,7 +64,7 @@ def test_the_sites_kernels_are_encrypted_and_pages_say_nothing(tmp_path, capfd, 
 
     # its page: every figure has an alternative text, so nbconvert has nothing to say
     with caplog.at_level(logging.WARNING):
-        page, _ = html_exporter().from_notebook_node(nb)
+        page, _ = html_exporter(mathjax_src="mathjax.js").from_notebook_node(nb)  # not inlined
     assert not [r for r in caplog.records if ALT in r.getMessage()]
     assert '<img alt="Figure 1, in “The state over time”"' in page
     assert "No description has been provided" not in page  # nbconvert's placeholder
