@@ -16,6 +16,13 @@ file system) ends with exit code 1 and one line naming the folder and the cause;
 unexpected internal error prints one line and exit code 1 (``--debug`` shows the
 traceback). The files appear together, with the summary last (:mod:`workbench.core.outputs`).
 
+A closed loop that went wrong (:func:`workbench.report.run_problems`: it does not
+stabilize, ends with a growing norm, has non-optimal MPC solves or fallbacks, or
+violates the constraint beyond its slack) is named on stderr, as well as at the top of
+``summary.md`` and in ``summary.json``. The run did what was asked, so it exits with 0;
+``--strict`` makes it exit with 3. No option may be abbreviated, and an unknown one is
+refused by its subcommand with a "did you mean" (exit code 2).
+
 SIGINT and SIGTERM stop the job at any moment with exit code 130 or 143 and no
 traceback, leaving the output folder as it was; once the new run is committed (its files
 renamed into place), the job ends with 0 whatever signal follows.
