@@ -61,14 +61,29 @@ del __export_for_recheck
 """
 
 
+#: characters of a failed test's message handed back (the grader cuts it further)
+MAX_MESSAGE = 4000
+
+
 def _scores_of(test_files) -> dict:
-    """``{question: {"score", "possible", "tests": {test: passed}}}`` of otter's test files."""
+    """``{question: {"score", "possible", "tests", "messages"}}`` of otter's test files.
+
+    ``tests`` maps otter's name of each test to whether it passed; ``messages`` maps
+    each failed test's name to otter's message (the failure output), cut short. The
+    grader shows a message only for a public test (``--feedback``).
+    """
     out = {}
     for tf in test_files:
+        results = tf.test_case_results
         out[tf.name] = {
             "score": float(tf.score),
             "possible": float(tf.possible),
-            "tests": {r.test_case.name: bool(r.passed) for r in tf.test_case_results},
+            "tests": {r.test_case.name: bool(r.passed) for r in results},
+            "messages": {
+                r.test_case.name: str(r.message or "")[:MAX_MESSAGE]
+                for r in results
+                if not r.passed
+            },
         }
     return out
 
@@ -88,6 +103,10 @@ def grade(spec: dict, here: Path) -> dict:
     got = nb.metadata.get("otter", {}).get("assignment_name")
     if spec.get("assignment") and got != spec["assignment"]:
         return {"error": f"not a notebook of assignment {spec['assignment']!r} (it says {got!r})"}
+    # the id the notebook names (build.py --roster writes it), read before any of its
+    # code runs; the grader compares it with the roster's and shows it only if plain
+    declared = nb.metadata.get("workbench", {})
+    declared = declared.get("student_id") if isinstance(declared, dict) else None
     cell = EXPORT_CELL.format(names=spec["export"], folder=str(here / "export"))
     nb.cells.append(nbformat.v4.new_code_cell(cell))
     graded = submission / ".graded.ipynb"
@@ -103,6 +122,8 @@ def grade(spec: dict, here: Path) -> dict:
         force_python3_kernel=False,
     )
     result = {"questions": {}}
+    if isinstance(declared, str):
+        result["declared_id"] = declared[:200]
     for name in sorted(results.results):
         tf = results.results[name]
         result["questions"].update(_scores_of([tf]))

@@ -41,11 +41,13 @@ _EXPORTS = {
     "FiniteElementPlant": "plant", "ModalPlant": "plant", "PlantRun": "plant",
     "simulate": "policy",
     "Scenario": "scenario", "load_scenario": "scenario", "paper_scenario": "scenario",
+    "show": "core.show",
     "sweep": "sweeps",
 }  # fmt: skip
 
 if TYPE_CHECKING:  # the same names, for type checkers and editors
     from workbench.core.errors import InfeasibleError, SolveError
+    from workbench.core.show import show
     from workbench.dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
     from workbench.loop import Observer, build_observer
     from workbench.modal import ModalModel, ReactionDiffusion, dynamics_constraints, modal_model
@@ -77,6 +79,7 @@ __all__ = [
     "load_scenario",
     "modal_model",
     "paper_scenario",
+    "show",
     "simulate",
     "sweep",
 ]
