@@ -109,9 +109,17 @@ def test_zoom_shows_where_things_happen():
 def test_fig3_to_5_labels(study, figures):
     result, _ = study
     h = result.switching
-    ax = figures["fig3_profile.png"].axes[0]
-    assert ax.get_xlabel() == "t" and ax.get_ylabel() == r"$\zeta$"
+    fig = figures["fig3_profile.png"]
+    ax = fig.axes[0]
+    assert len(fig.axes) == 2  # the profile and its colour bar: no whole-run inset
+    assert ax.get_xlabel() == "time t (dimensionless)"
+    assert ax.get_ylabel() == r"position $\zeta$ on the bar (dimensionless)"
+    assert fig.axes[1].get_ylabel() == r"state $x(\zeta, t)$ (dimensionless)"
     assert _legend_texts(ax) == ["arm $q(t)$ (DMOC)"]
+    (mesh,) = ax.collections
+    # Gouraud: one colour per node, blended between them (nearest-pixel shading has one
+    # more edge than values along each axis)
+    assert mesh.get_coordinates().shape[:2] == mesh.get_array().shape
 
     ax = figures["fig4_input.png"].axes[0]
     assert _legend_texts(ax) == ["input $u(t)$", "bounds (29c)"]
@@ -149,8 +157,15 @@ def test_constraint_figure_shows_a_binding_run(study, figures):
         assert {r"$x_{\mathrm{min}} = -1$", r"$x_{\mathrm{max}} = 2$"} <= {
             t.get_text() for t in ax.texts
         }
-        assert r"slack $\epsilon$" in _legend_texts(ax)
         assert "bounds (29d)–(29e)" in _legend_texts(ax)
+    # the switching run's slack is zero all along: no axis for it, the title says so
+    assert np.max(study[0].switching.slack) == 0.0
+    assert r"slack $\epsilon$ = 0 throughout" in top.get_title()
+    assert r"slack $\epsilon$" not in _legend_texts(top)
+    assert r"slack $\epsilon$" in _legend_texts(bottom)
+    slack_axes = [ax for ax in fig.axes if ax.get_ylabel().startswith(r"slack $\epsilon$")]
+    assert len(slack_axes) == 1  # the binding run's only
+    assert slack_axes[0].get_ylim()[1] > 0.0 and slack_axes[0].get_ylim()[1] < 1.0
     assert r"$\zeta_c = 0.41$" in fig.get_suptitle()
 
 
@@ -161,7 +176,11 @@ def test_comparison_has_values_and_a_log_option(study):
         ax = plots.plot_comparison(summary, log=log).axes[0]
         assert ax.get_yscale() == ("log" if log else "linear")
         labels = [t.get_text() for t in ax.texts]
-        assert labels == [f"{c:.4g}" for c in costs]
+        # one format for every value of the figure: the same decimals, no exponent
+        assert labels == [f"{c:,.0f}" for c in costs]
+    ax = plots.plot_comparison(summary).axes[0]
+    assert _legend_texts(ax) == ["switching policy from 0.1", "actuator fixed at p"]
+    assert ax.get_title().startswith("Closed-loop cost: the switching policy from 0.1")
     fair = {
         "fair": [
             {"start": 0.1, "switching_cost": 778.0, "fixed_cost": 13377.0},
@@ -169,7 +188,7 @@ def test_comparison_has_values_and_a_log_option(study):
         ]
     }
     ax = plots.plot_comparison(fair).axes[0]
-    assert [t.get_text() for t in ax.texts] == ["778", "480", "1.338e+04", "480"]
+    assert [t.get_text() for t in ax.texts] == ["778", "480", "13,377", "480"]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["0.1", "0.5"]
     assert _legend_texts(ax) == ["switching policy, starts at p", "actuator fixed at p"]
 

@@ -114,8 +114,8 @@ def galerkin_panel(
     :math:`\zeta_c`.
     """
     controls = {
-        "kappa": float_slider("κ", kappa, 0.01, 0.5, 0.005, ".4g"),
-        "eta": float_slider("η", eta, -1.0, 5.0, 0.01, ".4g"),
+        "kappa": float_slider("κ", kappa, 0.01, 0.5, 0.005, ".4"),
+        "eta": float_slider("η", eta, -1.0, 5.0, 1e-4, ".5"),
         "n_modes": int_slider("n_modes", n_modes, 1, 60),
     }
 
@@ -163,7 +163,8 @@ class PlanFigure:
     bounds (29c) dashed. Middle: the predicted point value :math:`x(\zeta_c)` at the
     steps :math:`i = 0 \dots N`, its bounds (29d)–(29e) dashed, and the slacks
     :math:`\epsilon_i`, :math:`i = 1 \dots N` (orange). Bottom: predicted profiles
-    :math:`x(\zeta, t_i)` at five times of the horizon, the actuator dotted.
+    :math:`x(\zeta, t_i)` at five times of the horizon, each labelled with its time in
+    the legend, the actuator dotted. Everything is dimensionless, as in the paper.
 
     The axes and lines are made once; :meth:`update` only changes their data, so a
     slider redraw costs the rendering alone (no new axes and ticks). It only reads an
@@ -173,22 +174,32 @@ class PlanFigure:
 
     def __init__(self, figsize=(8, 5.6)) -> None:
         self.fig = fig = Figure(figsize=figsize)
-        fig.subplots_adjust(left=0.09, right=0.98, top=0.93, bottom=0.08, hspace=0.6)
+        fig.subplots_adjust(left=0.09, right=0.76, top=0.93, bottom=0.09, hspace=0.75)
         self.ax_u, self.ax_x, self.ax_p = fig.subplots(3, 1)
-        self._u = self.ax_u.stairs([0.0], [0.0, 1.0], baseline=None)
-        self._u_bounds = [self.ax_u.axhline(0, color="r", ls="--", lw=1) for _ in range(2)]
+        self._u = self.ax_u.stairs([0.0], [0.0, 1.0], baseline=None, label="planned u")
+        self._u_bounds = [
+            self.ax_u.axhline(0, color="r", ls="--", lw=1, label=label)
+            for label in ("bounds (29c)", None)
+        ]
         (self._value,) = self.ax_x.plot([], [], ".-", ms=3, label=r"$x(\zeta_c)$")
-        self._x_bounds = [self.ax_x.axhline(0, color="r", ls="--", lw=1) for _ in range(2)]
+        self._x_bounds = [
+            self.ax_x.axhline(0, color="r", ls="--", lw=1, label=label)
+            for label in ("bounds (29d)–(29e)", None)
+        ]
         (self._slack,) = self.ax_x.plot([], [], ".-", ms=3, color="C1", label="slack ε")
         self._profiles = self.ax_p.plot(np.zeros((2, 5)), np.zeros((2, 5)))
-        self._actuator = self.ax_p.axvline(0, color="k", lw=0.8, ls=":")
+        self._actuator = self.ax_p.axvline(0, color="k", lw=0.8, ls=":", label="actuator q")
         self.ax_u.set(ylabel="input u")
         self.ax_x.set(
-            xlabel="time t",
             ylabel=r"$x(\zeta_c)$, $\epsilon$",
-            title=r"point-state constraint (29d)–(29e): $x(\zeta_c)$ blue, slack orange",
+            title=r"point-state constraint (29d)–(29e) at $\zeta_c$",
         )
-        self.ax_p.set(xlabel="ζ", ylabel="x(ζ, t)")
+        for ax in (self.ax_u, self.ax_x):
+            ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+        self.ax_p.set(xlabel=r"position $\zeta$ on the bar", ylabel=r"$x(\zeta, t_i)$")
+        self.ax_u.set_xlabel("prediction time t")
+        self.ax_x.set_xlabel("prediction time t")
+        fig.text(0.01, 0.005, "all quantities dimensionless", fontsize="small", color="0.4")
 
     def update(self, sol, model, title: str | None = None) -> Figure:
         """Draw the plan ``sol`` of the MPC on ``model``; returns the figure."""
@@ -209,8 +220,10 @@ class PlanFigure:
         profiles = model.profile(sol.x[:, idx], z)
         for k, line in enumerate(self._profiles):
             line.set_data(z, profiles[:, k])
+            line.set_label(f"t = {t[idx[k]]:.2g}")
         self._actuator.set_xdata([sol.positions[0]] * 2)
-        self.ax_p.set_title("predicted profiles at t = " + ", ".join(f"{t[i]:.2g}" for i in idx))
+        self.ax_p.set_title("predicted profiles at five times of the horizon")
+        self.ax_p.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
         for ax in (self.ax_u, self.ax_x, self.ax_p):
             ax.relim()
             ax.autoscale_view()
@@ -269,8 +282,8 @@ def mpc_panel(scenario: Scenario | None = None, position: float | None = None, *
     cache = _MPCCache(sc.dt, {"du_weight": sc.du_weight, **options})
     drawing = PlanFigure()
     controls = {
-        "kappa": float_slider("κ", sc.kappa, 0.05, 0.5, 0.005, ".4g"),
-        "eta": float_slider("η", sc.eta, 0.0, 4.0, 0.01, ".4g"),
+        "kappa": float_slider("κ", sc.kappa, 0.05, 0.5, 0.005, ".4"),
+        "eta": float_slider("η", sc.eta, 0.0, 4.0, 1e-4, ".5"),
         "n_modes": int_slider("n_modes", sc.n_modes, 2, 40),
         "horizon": int_slider("horizon N", sc.horizon, 5, 120),
         "Q": log_slider("Q", sc.Q, -1, 4),

@@ -53,11 +53,16 @@ from matplotlib.figure import Figure
 
 from workbench.core.errors import InfeasibleError, SolveError
 
-#: Resolution of the panels' PNG figures (dots per inch). Lower is faster to redraw.
-DPI = 72
+#: Size at which a panel's figure is shown, in CSS pixels per inch of the figure.
+DISPLAY_DPI = 72
+#: Resolution of the panels' PNG figures (dots per inch): twice :data:`DISPLAY_DPI`, so
+#: that a figure is sharp on a high-resolution screen (two device pixels per CSS pixel).
+DPI = 2 * DISPLAY_DPI
 
 _SLIDER = {"continuous_update": False, "style": {"description_width": "9em"}}
 _LAYOUT = W.Layout(width="28em")
+#: A range slider shows two values: a wider slider, so that its readout is not clipped.
+_RANGE_LAYOUT = W.Layout(width="34em")
 
 
 # -- the panel --------------------------------------------------------------------------
@@ -118,6 +123,7 @@ class Panel:
         self.updates = 0
         self.elapsed = math.nan
         self._png: list[bytes] = []
+        self._widths: list[int] = []
         self._hold = False
         self.readout = W.HTML(layout=W.Layout(min_width="20em"))
         self.images = W.VBox()
@@ -192,6 +198,7 @@ class Panel:
             self.error = None
             self.numbers, self.figures, self.result = dict(numbers), list(figures), result
             self._png = [figure_png(f) for f in self.figures]
+            self._widths = [display_width(f) for f in self.figures]
             self._draw()
         finally:
             if self.button is not None:
@@ -205,10 +212,14 @@ class Panel:
         self.readout.value = readout_html(self.numbers)
         old = list(self.images.children)
         if len(old) == len(self._png):
-            for img, png in zip(old, self._png, strict=True):
+            for img, png, width in zip(old, self._png, self._widths, strict=True):
                 img.value = png
+                img.width = str(width)
         else:
-            self.images.children = [W.Image(value=png, format="png") for png in self._png]
+            self.images.children = [
+                W.Image(value=png, format="png", width=str(width), layout=_IMAGE_LAYOUT)
+                for png, width in zip(self._png, self._widths, strict=True)
+            ]
 
     # -- display ---------------------------------------------------------------------------
     def _repr_mimebundle_(self, include=None, exclude=None):
@@ -219,7 +230,8 @@ class Panel:
         if self._png:
             bundle["image/png"] = base64.b64encode(stack_png(self._png)).decode("ascii")
             alt = self.alt or f"{self.title}, figures of the default result: {text}"
-            return bundle, {"image/png": {"alt": alt}}
+            # shown at DISPLAY_DPI: the PNG's pixels are twice as dense as the screen's
+            return bundle, {"image/png": {"alt": alt, "width": max(self._widths)}}
         return bundle
 
     def __repr__(self) -> str:
@@ -255,8 +267,19 @@ def image(fig: Figure, alt: str, dpi: int = 100) -> AltImage:
     return AltImage(figure_png(fig, dpi=dpi), alt)
 
 
+_IMAGE_LAYOUT = {"max_width": "100%", "height": "auto"}
+
+
+def display_width(fig: Figure) -> int:
+    """The width, in CSS pixels, at which a panel shows ``fig``: :data:`DISPLAY_DPI` per inch.
+
+    Its PNG (:func:`figure_png`, :data:`DPI`) has twice as many pixels.
+    """
+    return round(fig.get_figwidth() * DISPLAY_DPI)
+
+
 def figure_png(fig: Figure, dpi: int = DPI) -> bytes:
-    """The figure as PNG bytes."""
+    """The figure as PNG bytes, by default at :data:`DPI` (twice the display density)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
@@ -316,8 +339,16 @@ def problem_summary(problem) -> str:
     return "\n".join(lines)
 
 
-def float_slider(description: str, value: float, lo: float, hi: float, step: float, fmt=".3g"):
-    """A slider of a real value in [lo, hi], shown with ``fmt``."""
+def float_slider(description: str, value: float, lo: float, hi: float, step: float, fmt=".3"):
+    """A slider of a real value in [lo, hi], shown with ``fmt``.
+
+    ``fmt`` is a d3-format spec (the browser formats the readout). Without a type
+    letter (``".3"``) it is ``~g``: significant digits with the insignificant zeros
+    trimmed ("−9", not "−9.00", so that a range's readout fits). The minimum is moved
+    up by less than a step if need be (:func:`on_grid`), so that ``value`` is on the
+    slider's grid ``lo + k step`` and a slider released at the default lands on it again.
+    """
+    lo = on_grid(value, lo, step)
     return W.FloatSlider(
         value=value,
         min=lo,
@@ -331,7 +362,11 @@ def float_slider(description: str, value: float, lo: float, hi: float, step: flo
 
 
 def log_slider(description: str, value: float, lo: int, hi: int, step: float = 0.1):
-    """A slider of a positive value from 10**lo to 10**hi, on a log scale."""
+    """A slider of a positive value from 10**lo to 10**hi, on a log scale.
+
+    ``log10(value)`` is put on the grid ``lo + k step`` (see :func:`float_slider`).
+    """
+    lo = on_grid(math.log10(value), lo, step)
     return W.FloatLogSlider(
         value=value,
         base=10,
@@ -339,7 +374,7 @@ def log_slider(description: str, value: float, lo: int, hi: int, step: float = 0
         max=hi,
         step=step,
         description=description,
-        readout_format=".3g",
+        readout_format=".3",
         layout=_LAYOUT,
         **_SLIDER,
     )
@@ -353,20 +388,36 @@ def int_slider(description: str, value: int, lo: int, hi: int, step: int = 1):
 
 
 def range_slider(description: str, value: tuple[float, float], lo: float, hi: float, step: float):
-    """A slider of a (low, high) pair within [lo, hi]."""
+    """A slider of a (low, high) pair within [lo, hi], the low value on its grid."""
+    lo = on_grid(value[0], lo, step)
     return W.FloatRangeSlider(
         value=tuple(value),
         min=lo,
         max=hi,
         step=step,
         description=description,
-        readout_format=".3g",
-        layout=_LAYOUT,
+        readout_format=".3",
+        layout=_RANGE_LAYOUT,
         **_SLIDER,
     )
 
 
+def on_grid(value: float, lo: float, step: float) -> float:
+    """The slider minimum nearest ``lo`` (not below it) whose grid holds ``value``.
+
+    A slider moves in steps from its minimum, ``lo + k step``; a default off that grid
+    (the paper's η = 1.6631 on a 0.01 grid from 0) cannot be returned to once the
+    slider has moved. Returns ``lo`` when ``value`` is on its grid (to 1e-9 of a step),
+    else ``lo`` shifted up by less than a step so that it is.
+    """
+    k = (value - lo) / step
+    if abs(k - round(k)) <= 1e-9 or not math.isfinite(k):
+        return lo
+    return value - math.floor(k) * step
+
+
 __all__ = [
+    "DISPLAY_DPI",
     "DPI",
     "AltImage",
     "float_slider",
@@ -377,6 +428,8 @@ __all__ = [
     "figure_png",
     "image",
     "problem_summary",
+    "display_width",
+    "on_grid",
     "readout_html",
     "stack_png",
 ]

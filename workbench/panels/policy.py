@@ -141,8 +141,8 @@ def closed_loop_panel(scenario: Scenario | None = None, steps: int = 120, histor
     controls = {
         "transfer_weight": log_slider("transfer weight w", sc0.transfer_weight, -9, 0, 0.25),
         "arm_mass": log_slider("arm mass M", sc0.arm_mass, 0, 5),
-        "kappa": float_slider("κ", sc0.kappa, 0.05, 0.5, 0.005, ".4g"),
-        "eta": float_slider("η", sc0.eta, 0.0, 4.0, 0.01, ".4g"),
+        "kappa": float_slider("κ", sc0.kappa, 0.05, 0.5, 0.005, ".4"),
+        "eta": float_slider("η", sc0.eta, 0.0, 4.0, 1e-4, ".5"),
         "steps": int_slider("steps", steps, 10, 500, 10),
     }
 
@@ -185,8 +185,8 @@ def study_panel(scenario: Scenario | None = None, steps: int = 250, result=None)
     """
     sc0 = scenario if scenario is not None else paper_scenario()
     controls = {
-        "kappa": float_slider("κ", sc0.kappa, 0.05, 0.5, 0.005, ".4g"),
-        "eta": float_slider("η", sc0.eta, 0.0, 4.0, 0.01, ".4g"),
+        "kappa": float_slider("κ", sc0.kappa, 0.05, 0.5, 0.005, ".4"),
+        "eta": float_slider("η", sc0.eta, 0.0, 4.0, 1e-4, ".5"),
         "transfer_weight": log_slider("transfer weight w", sc0.transfer_weight, -9, 0, 0.25),
         "Q": log_slider("Q", sc0.Q, -1, 4),
         "R": log_slider("R", sc0.R, -4, 1),

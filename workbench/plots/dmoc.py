@@ -79,10 +79,12 @@ def plot_transfer(
         for ax, key in ((ax_q, "q"), (ax_v, "v"), (ax_u, "u")):
             if key in reference:
                 ax.plot(t, reference[key], "k--", lw=1, label="continuous optimum")
-    ax_q.set_ylabel("position q")
-    ax_v.set_ylabel("velocity v")
-    ax_u.set_ylabel("control u")
-    ax_u.set_xlabel("time t")
+    # The arm's position is on the bar, dimensionless like ζ and t, and so is its
+    # velocity; its force is in the unit of its M, C, K (the Scenario's documented units).
+    ax_q.set_ylabel("position q\n(dimensionless)")
+    ax_v.set_ylabel("velocity v\n(dimensionless)")
+    ax_u.set_ylabel("force u\n(the arm's unit)")
+    ax_u.set_xlabel("time t (dimensionless)")
     for ax in (ax_q, ax_v, ax_u):
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best")
@@ -128,8 +130,8 @@ def plot_energy(
             raise ValueError(f"energies[{name!r}] must have shape {t.shape}, got {E.shape}")
         err = np.abs(E - E[0]) / abs(E[0])
         ax.semilogy(t, np.maximum(err, 1e-16), label=name)
-    ax.set_xlabel("time t")
-    ax.set_ylabel(r"$|E_k - E_0| / E_0$")
+    ax.set_xlabel("time t (dimensionless)")
+    ax.set_ylabel(r"relative energy error $|E_k - E_0| / E_0$ (dimensionless)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="best")
     if title is not None:

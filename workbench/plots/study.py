@@ -25,7 +25,18 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from workbench.plots.style import finish, slide_figure
+from workbench.plots.style import (
+    ARM,
+    COST,
+    INPUT,
+    SLACK,
+    STATE,
+    TIME,
+    ZETA,
+    finish,
+    number_format,
+    slide_figure,
+)
 
 BOUND_STYLE = {"color": "tab:red", "ls": "--", "lw": 1.5}
 ZOOM_STYLE = {"color": "0.85", "zorder": 0}
@@ -88,7 +99,7 @@ def _whole_run(ax: Axes, t_end: float, zoom: float) -> None:
     ax.set_xlim(0.0, t_end)
     ax.set_xticks([0.0, t_end])
     ax.set_title("whole run")
-    ax.set_xlabel("t")
+    ax.set_xlabel("t (dimensionless)")
 
 
 def _bounds(ax: Axes, bounds: Sequence[float], name: str, symbol: str, text: bool = True) -> None:
@@ -111,30 +122,38 @@ def _bounds(ax: Axes, bounds: Sequence[float], name: str, symbol: str, text: boo
 def plot_profile(hist, zoom: float | None = None, title: str | None = None) -> Figure:
     r"""Fig. 3: the plant's profile :math:`x(\zeta, t)` with the arm's path :math:`q(t)`.
 
-    Left, the interval ``[0, zoom]`` (default :func:`active_interval`); right, the whole
-    run. The colour scale is symmetric about 0.
+    The interval ``[0, zoom]`` (default :func:`active_interval`), Gouraud-shaded between
+    the plant's nodes and samples. The colour scale is symmetric about 0. There is no
+    whole-run panel: after the interval the state is small (its colour is white), and
+    the figure says how small, :math:`\max |x|` after ``zoom`` as a share of the
+    largest :math:`|x|`.
     """
     zoom = active_interval(hist) if zoom is None else float(zoom)
     fig = slide_figure()
-    ((ax, ax_all),) = _zoom_axes(fig)
-    vmax = float(np.abs(hist.profile).max()) or 1.0
+    ax = fig.add_subplot()
+    profile = np.asarray(hist.profile, dtype=float)
+    t_all = np.asarray(hist.t, dtype=float)
+    vmax = float(np.abs(profile).max()) or 1.0
     t, q = arm_path(hist)
-    for a in (ax, ax_all):
-        mesh = a.pcolormesh(
-            hist.t, hist.z, hist.profile.T, shading="auto", cmap="RdBu_r", vmin=-vmax, vmax=vmax
-        )
-        a.plot(t, q, color="k", lw=2.5, label="arm $q(t)$ (DMOC)")
+    mesh = ax.pcolormesh(
+        t_all, hist.z, profile.T, shading="gouraud", cmap="RdBu_r", vmin=-vmax, vmax=vmax
+    )
+    ax.plot(t, q, color="k", lw=2.5, label="arm $q(t)$ (DMOC)")
     ax.set_xlim(0.0, zoom)
-    ax.set(xlabel="t", ylabel=r"$\zeta$", title=title or r"Fig. 3: state $x(\zeta, t)$ of the PDE")
-    ax.legend(loc="upper right")
-    ax_all.set_xlim(0.0, float(hist.t[-1]))
-    ax_all.axvline(zoom, color="k", ls=":", lw=1.5, label=f"left: t ≤ {zoom:g}")
-    ax_all.set_xticks([0.0, float(hist.t[-1])])
-    ax_all.set_title("whole run")
-    ax_all.set_xlabel("t")
-    ax_all.set_yticklabels([])
-    ax_all.legend(loc="lower right")
-    fig.colorbar(mesh, ax=ax_all, label=r"$x(\zeta, t)$")
+    t_end = float(t_all[-1])
+    later = profile[t_all > zoom]
+    if zoom < t_end and later.size:
+        rest = float(np.abs(later).max()) / vmax
+        shown = f"t ≤ {zoom:g} of {t_end:g}, later $|x|$ ≤ {rest:.1%} of its peak"
+    else:
+        shown = "the whole run"
+    ax.set(
+        xlabel=TIME,
+        ylabel=ZETA,
+        title=title or rf"Fig. 3: state $x(\zeta, t)$ of the PDE, {shown}",
+    )
+    ax.legend(loc="lower right")
+    fig.colorbar(mesh, ax=ax, label=STATE)
     return finish(fig)
 
 
@@ -153,7 +172,7 @@ def plot_input(hist, u_bounds, zoom: float | None = None, title: str | None = No
         _bounds(a, u_bounds, "(29c)", "u", text=a is ax)
     ax.set_xlim(0.0, zoom)
     reach = "reaches its bound" if at_bound else f"inside its bounds: max $|u|$ = {umax:.3g}"
-    ax.set(xlabel="t", ylabel="u", title=title or f"Fig. 4: input $u(t)$, {reach}")
+    ax.set(xlabel=TIME, ylabel=INPUT, title=title or f"Fig. 4: input $u(t)$, {reach}")
     ax.legend(loc="best")
     _whole_run(ax_all, float(hist.t[-1]), zoom)
     return finish(fig)
@@ -193,8 +212,8 @@ def plot_arm(hist, positions, zoom: float | None = None, title: str | None = Non
         " → ".join([f"{moves[0].current:g}"] + [f"{d.choice:g}" for d in moves]) if moves else ""
     )
     ax.set(
-        xlabel="t",
-        ylabel="q",
+        xlabel=TIME,
+        ylabel=ARM,
         ylim=(0.0, 1.0),
         title=title or ("Fig. 5: arm position " + (path if path else "(the arm stays)")),
     )
@@ -220,7 +239,8 @@ def plot_constraint(
     One row per run: ``hist`` (labelled ``label``) and, if given, ``binding``, a run in
     which the constraint binds (its slack is active), e.g. the actuator fixed at 0.1 in
     the paper's study. Each row shows ``[0, zoom]`` with the slack of each plan's first
-    constrained step on the right axis, and the whole run beside it.
+    constrained step on the right axis, and the whole run beside it. A run whose slack
+    is zero all along has no slack axis; its title says that the slack is zero.
     """
     runs = [(label, hist)] + ([(binding_label, binding)] if binding is not None else [])
     if zoom is None:
@@ -244,20 +264,24 @@ def plot_constraint(
             _bounds(a, x_bounds, "(29d)–(29e)", "x", text=a is ax)
             a.set_ylim(y_low, y_high)
         ax.plot(h.t[i], xc[i], "o", color="C0", ms=8, label=f"lowest, at t = {h.t[i]:.3g}")
-        ax_s = ax.twinx()
-        ax_s.stairs(h.slack, h.t, baseline=0.0, color="C1", lw=2, label=r"slack $\epsilon$")
         smax = float(np.max(h.slack)) if np.size(h.slack) else 0.0
-        ax_s.set_ylim(0.0, 1.3 * smax if smax > 0 else 1.0)
-        ax_s.set_ylabel(r"slack $\epsilon$", color="C1")
+        s_lines, s_labels = [], []
+        if smax > 0:
+            ax_s = ax.twinx()
+            ax_s.stairs(h.slack, h.t, baseline=0.0, color="C1", lw=2, label=r"slack $\epsilon$")
+            ax_s.set_ylim(0.0, 1.3 * smax)
+            ax_s.set_ylabel(SLACK, color="C1")
+            s_lines, s_labels = ax_s.get_legend_handles_labels()
+            active = f"slack active, max {smax:.3g}"
+        else:  # no axis for a quantity that is zero all along: the title says so
+            active = r"slack $\epsilon$ = 0 throughout (not drawn)"
         ax.set_xlim(0.0, zoom)
-        active = f"slack active, max {smax:.3g}" if smax > 0 else "slack zero throughout"
-        ax.set(ylabel=r"$x(\zeta_c)$", title=f"{name}: {active}")
+        ax.set(ylabel=r"$x(\zeta_c, t)$ (dimensionless)", title=f"{name}: {active}")
         lines, labels = ax.get_legend_handles_labels()
-        s_lines, s_labels = ax_s.get_legend_handles_labels()
         ax.legend(lines + s_lines, labels + s_labels, loc="upper right", ncols=2)
         _whole_run(ax_all, float(h.t[-1]), zoom)
         ax_all.set_yticklabels([])
-    pairs[-1][0].set_xlabel("t")
+    pairs[-1][0].set_xlabel(TIME)
     fig.suptitle(
         title
         or rf"Point-state constraint at $\zeta_c = {constraint_point:g}$, "
@@ -272,7 +296,9 @@ def plot_comparison(summary: dict, log: bool = True, title: str | None = None) -
     With the fair comparison of :func:`workbench.report.comparison` (``summary["fair"]``)
     there is a pair of bars for every start position :math:`p`: the switching policy
     starting at :math:`p`, and the actuator fixed at :math:`p`. Without it, one bar per
-    run of ``summary["runs"]``.
+    run of ``summary["runs"]``: the switching run from the scenario's start position
+    (green) beside the actuator fixed at each position (blue). Every value is written in
+    one format (:func:`~workbench.plots.style.number_format`).
     """
     fig = slide_figure()
     ax = fig.add_subplot()
@@ -287,23 +313,40 @@ def plot_comparison(summary: dict, log: bool = True, title: str | None = None) -
         ax.set_xlabel("start position p")
         bars = (b1, b2)
         heights = sw + fx
+        default_title = "Does moving pay? Each start position: switching against staying there"
     else:
         names = list(summary["runs"])
         costs = [summary["runs"][n]["cost"] for n in names]
-        bars = (ax.bar(names, costs, color=["C2"] + ["C0"] * (len(names) - 1), label="cost"),)
+        start = summary.get("scenario", {}).get("start_position")
+        origin = f" from {start:g}" if start is not None else ""
+        switching = [n == "switching" for n in names]
+        bars = tuple(
+            ax.bar(
+                [n for n, s in zip(names, switching, strict=True) if s is kind],
+                [c for c, s in zip(costs, switching, strict=True) if s is kind],
+                color="C2" if kind else "C0",
+                label=f"switching policy{origin}" if kind else "actuator fixed at p",
+            )
+            for kind in (True, False)
+            if kind in switching
+        )
+        ax.set_xticks(range(len(names)), names)
+        ax.set_xlabel("run")
         heights = costs
+        default_title = (
+            f"Closed-loop cost: the switching policy{origin} against the actuator fixed at "
+            "each position"
+        )
+    fmt = number_format(heights)
     for b in bars:
-        ax.bar_label(b, fmt="%.4g", padding=3, fontsize=14)
+        ax.bar_label(b, labels=[format(v, fmt) for v in b.datavalues], padding=3, fontsize=14)
     top = max(heights) if heights else 1.0
     if log:
         ax.set_yscale("log")
         bottom = min(h for h in heights if h > 0) if any(h > 0 for h in heights) else 1.0
         ax.set_ylim(bottom / 3, top * 4)
     else:
-        ax.set_ylim(0.0, 1.12 * top)
-    ax.set(
-        ylabel="closed-loop cost" + (" (log scale)" if log else ""),
-        title=title or "Does moving pay? Each start position: switching against staying there",
-    )
-    ax.legend(loc="upper center")
+        ax.set_ylim(0.0, 1.25 * top)
+    ax.set(ylabel=COST + (", log scale" if log else ""), title=title or default_title)
+    ax.legend(loc="upper center", ncols=2)
     return finish(fig)

@@ -10,6 +10,8 @@ figure of the study against that.
 
 from __future__ import annotations
 
+import math
+
 from matplotlib.figure import Figure
 from matplotlib.text import Text
 
@@ -68,3 +70,42 @@ def texts(fig: Figure) -> list[Text]:
     fig.canvas.draw()
     found = [t for t in fig.findobj(Text) if t.get_text().strip() and t.get_visible()]
     return found
+
+
+# -- what each axis shows ---------------------------------------------------------------
+# The paper states its PDE, its MPC and its study without units: the bar is [0, l] with
+# l = 1, time is the PDE's own time unit, the state and the input are scaled. Its axes
+# say so ("dimensionless"). The arm of DMOC is a mechanical system (mass, damping,
+# stiffness in consistent units, :class:`~workbench.scenario.definition.Scenario`): its
+# position is measured in bar lengths, like ζ.
+#: Time of the PDE, the MPC and the arm.
+TIME = "time t (dimensionless)"
+#: The position along the bar.
+ZETA = r"position $\zeta$ on the bar (dimensionless)"
+#: The PDE's state.
+STATE = r"state $x(\zeta, t)$ (dimensionless)"
+#: The input of the PDE (29c).
+INPUT = "input u (dimensionless)"
+#: The arm's position, on the bar.
+ARM = "arm position q (dimensionless, as ζ)"
+#: A slack of the point-state constraint, in the state's scale.
+SLACK = r"slack $\epsilon$ (dimensionless)"
+#: A closed-loop cost (25).
+COST = r"closed-loop cost $J_{cl}$ (dimensionless)"
+
+
+def number_format(values) -> str:
+    """One format spec for every number of a figure, chosen from their range.
+
+    Fixed point with thousands separators and as many decimals as the smallest
+    nonzero magnitude needs for three significant digits (``",.0f"`` for 480 and
+    13 377); scientific (``".3e"``) for all when the values span beyond 1e-3 … 1e7.
+    """
+    mags = [abs(float(v)) for v in values if math.isfinite(float(v)) and float(v) != 0.0]
+    if not mags:
+        return ",.0f"
+    lo, hi = min(mags), max(mags)
+    if lo < 1e-3 or hi >= 1e7:
+        return ".3e"
+    decimals = max(0, 2 - math.floor(math.log10(lo)))
+    return f",.{decimals}f"
