@@ -18,6 +18,9 @@ import pytest
 
 import workbench as wb
 from workbench import panels
+from workbench.core import paper
+from workbench.panels.panel import float_slider, log_slider
+from workbench.plots.style import legends_outside, overlapping_texts, png_size
 from workbench.reference.arm import min_energy_cost
 from workbench.report.results import run_study
 
@@ -65,18 +68,88 @@ def mpc():
     return panels.mpc_panel()
 
 
+def _on_grid(value: float, lo: float, step: float) -> bool:
+    """Whether a slider from ``lo`` in steps of ``step`` lands exactly on ``value``."""
+    k = round((value - lo) / step)
+    return abs(k - (value - lo) / step) <= 1e-9 and lo + k * step == pytest.approx(
+        value, rel=1e-15
+    )
+
+
+def check_sliders(panel, scenario) -> None:
+    """Every slider's default is the scenario's value, reachable again, shown in full.
+
+    A slider moves on the grid min + k step (for a log slider, of the exponent): a
+    default off it is lost once the slider has moved (issue 23: η = 1.6631 on a 0.01
+    grid landed on 1.660). The readout (a d3 format without a type letter, which trims
+    zeros) shows the default's digits, and a range's two values fit its readout.
+    """
+    for name, c in panel.controls.items():
+        if hasattr(scenario, name):
+            assert c.value == getattr(scenario, name), name  # exactly the paper's value
+        if isinstance(c, W.FloatLogSlider):
+            assert _on_grid(math.log10(c.value), c.min, c.step), name
+        elif isinstance(c, W.FloatRangeSlider):
+            assert all(_on_grid(v, c.min, c.step) for v in c.value), name
+            fmt = c.readout_format
+            assert fmt[-1].isdigit(), (name, fmt)  # no type letter: trailing zeros trimmed
+            shown = " – ".join(format(v, fmt + "g") for v in c.value)
+            assert len(shown) <= 12, (name, shown)
+        elif isinstance(c, W.FloatSlider):
+            assert _on_grid(c.value, c.min, c.step), name
+            fmt = c.readout_format
+            assert fmt[-1].isdigit(), (name, fmt)
+            assert float(format(c.value, fmt + "g")) == c.value, (name, fmt)  # all digits
+        if isinstance(c, W.FloatSlider | W.FloatLogSlider | W.IntSlider | W.FloatRangeSlider):
+            assert c.continuous_update is False, name
+
+
+def check_figures(panel, rasterized: bool = True) -> None:
+    """No text of a panel's figures covers another, every legend is inside its axes or
+    its figure, and each PNG has twice the pixels of the size it is shown at."""
+    assert panel.figures
+    for fig in panel.figures:
+        assert overlapping_texts(fig) == [], (panel.title, fig.axes[0].get_title())
+        assert legends_outside(fig) == [], panel.title
+    if rasterized:
+        for fig, png, img in zip(panel.figures, panel._png, panel.images.children, strict=True):
+            width, height = png_size(png)
+            assert width >= 2 * int(img.width) - 1, (panel.title, width, img.width)
+            w_in, h_in = fig.get_size_inches()
+            # matplotlib truncates a fractional pixel
+            assert abs(width - w_in * panels.DPI) < 1 and abs(height - h_in * panels.DPI) < 1
+            assert panels.DPI >= 144
+        _, metadata = panel._repr_mimebundle_()
+        assert metadata["image/png"]["width"] == max(int(i.width) for i in panel.images.children)
+
+
 @pytest.mark.parametrize(
     "make", [panels.dmoc_panel, panels.galerkin_panel, panels.mpc_panel, panels.decision_panel]
 )
-def test_every_slider_fires_on_release_only(make):
-    sliders = 0
-    for name, control in make().controls.items():
-        if isinstance(
-            control, W.FloatSlider | W.FloatLogSlider | W.IntSlider | W.FloatRangeSlider
-        ):
-            sliders += 1
-            assert control.continuous_update is False, name
-    assert sliders >= 3
+def test_every_panel_at_its_default_fires_on_release_draws_sharp_and_clear(make):
+    """Each panel at its default: the sliders (:func:`check_sliders`) and the figures
+    (:func:`check_figures`), rendered once."""
+    panel = make()
+    sliders = [
+        c
+        for c in panel.controls.values()
+        if isinstance(c, W.FloatSlider | W.FloatLogSlider | W.IntSlider | W.FloatRangeSlider)
+    ]
+    assert len(sliders) >= 3
+    check_sliders(panel, wb.paper_scenario())
+    check_figures(panel)
+
+
+def test_a_default_off_the_grid_moves_the_minimum_to_reach_it():
+    """A scenario's value off a slider's grid (the paper's η on the old 0.01 grid from 0,
+    a transfer weight 3e-5 on a 0.25 grid of exponents) stays the default and reachable:
+    the minimum moves up by less than one step."""
+    grid = float_slider("η", paper.ETA, 0.0, 4.0, 0.01)
+    assert grid.value == paper.ETA and _on_grid(paper.ETA, grid.min, grid.step)
+    assert 0.0 <= grid.min < 0.01  # its minimum moved up to reach 1.6631
+    log = log_slider("w", 3e-5, -9, 0, 0.25)
+    assert log.value == 3e-5 and _on_grid(math.log10(3e-5), log.min, log.step)
+    assert -9 < log.min < -9 + 0.25
 
 
 def test_a_panel_draws_its_default_result_and_displays_statically(mpc):
@@ -410,6 +483,8 @@ def test_a_heavier_arm_costs_more_to_move(decision):
 def test_closed_loop_panel_runs_on_its_button_only():
     p = panels.closed_loop_panel(steps=20)
     assert p.button is not None and p.updates == 1
+    check_sliders(p, wb.paper_scenario())
+    check_figures(p, rasterized=False)  # Figs. 4 and 5 (their PNGs: test_report_figures)
     cost = p.numbers["closed-loop cost"]
     p.controls["steps"].value = 30
     assert p.updates == 1  # a slider alone does not run the loop
@@ -436,6 +511,8 @@ def test_study_panel_shows_a_given_result_and_runs_afresh_on_its_button():
     assert p.updates == 1 and p.result[0] is result  # shown, not recomputed
     assert p.numbers["switching"] == result.switching.cost
     assert len(p.images.children) == 5
+    check_sliders(p, sc)
+    check_figures(p, rasterized=False)
     p.controls["steps"].value = 20
     p.button.click()
     fresh, _ = p.result

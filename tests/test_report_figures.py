@@ -20,7 +20,15 @@ from matplotlib.lines import Line2D
 import workbench as wb
 from workbench import report
 from workbench.plots import study as plots
-from workbench.plots.style import MIN_FONT, SLIDE_SIZE, texts
+from workbench.plots.style import (
+    MIN_FONT,
+    SLIDE_SIZE,
+    legends_outside,
+    overlapping_texts,
+    png_size,
+    slide_figure,
+    texts,
+)
 
 STEPS = 30
 
@@ -206,3 +214,46 @@ def test_fig2_follows_the_positions_and_the_energy_figure_names_its_oscillator()
     assert "unit oscillator" in ax.get_title() and "ω = 2π" in ax.get_title()
     assert "not the arm" in ax.get_title()
     assert _legend_texts(ax) == ["variational, α = ½", "variational, α = 0", "explicit Euler"]
+
+
+def test_no_text_covers_another_and_every_legend_is_inside(figures):
+    """Tick labels, axis labels, titles, annotations, bar labels and legends of every
+    main-job figure, drawn: no two boxes overlap, each legend lies in its axes."""
+    for name, fig in figures.items():
+        assert overlapping_texts(fig) == [], name
+        assert legends_outside(fig) == [], name
+
+
+def test_the_layout_checks_see_an_overlap_and_a_legend_outside():
+    """The checks above can fail: two texts at one place, a legend pushed out."""
+    fig = slide_figure()
+    ax = fig.add_subplot()
+    ax.plot([0, 1], [0, 1], label="a line")
+    ax.text(0.5, 0.5, "first")
+    ax.text(0.5, 0.5, "second")
+    ax.legend(loc="upper left", bbox_to_anchor=(0.9, 1.0), bbox_transform=ax.transAxes)
+    assert ("first", "second") in overlapping_texts(fig)
+    assert legends_outside(fig) == []  # anchored beside the axes: inside the figure is enough
+    ax.legend(loc="center left", bbox_to_anchor=(1.5, 0.5))
+    assert legends_outside(fig) == ["a line"]
+    fig2 = slide_figure()
+    ax2 = fig2.add_subplot()
+    ax2.plot([0, 1], [0, 1], label="inside")
+    ax2.legend(loc="upper left")
+    assert legends_outside(fig2) == []
+
+
+def test_every_axis_says_what_its_quantity_is(figures):
+    """Each labelled axis names its quantity with its unit or "dimensionless"."""
+    for name, fig in figures.items():
+        for ax in fig.axes:
+            for label in (ax.get_xlabel(), ax.get_ylabel()):
+                if label:
+                    assert "dimensionless" in label or "unit" in label, (name, label)
+
+
+def test_a_main_job_png_is_1280_px_wide():
+    fig = plots.plot_comparison(
+        {"fair": [{"start": 0.1, "switching_cost": 778.0, "fixed_cost": 13377.0}]}
+    )
+    assert png_size(report.png_bytes(fig)) == (1280, 720)

@@ -28,9 +28,10 @@ def plot_decision(decision, transfer_weight: float, title: str | None = None) ->
 
     Per candidate :math:`p_i`: :math:`J_{mmpc}(p_i)` (blue), :math:`w\,J_{dmoc}(p_j \to
     p_i)` (orange) and their sum, the score (black diamond); the choice :math:`p^*` is
-    marked, an infeasible candidate labelled.
+    marked, an infeasible candidate labelled. Staying (:math:`p_i = p_j`) has no transfer
+    cost, and no orange bar: a logarithmic axis has no zero.
     """
-    fig = Figure(figsize=(7, 3.4), layout="constrained")
+    fig = Figure(figsize=(8.5, 3.4), layout="constrained")
     ax = fig.add_subplot()
     k = np.arange(len(decision.candidates))
     mpc = np.array([c.mpc_cost for c in decision.candidates])
@@ -38,9 +39,10 @@ def plot_decision(decision, transfer_weight: float, title: str | None = None) ->
     score = np.array([c.score for c in decision.candidates])
     ok = np.isfinite(score)
     ax.bar(k[ok] - 0.2, mpc[ok], width=0.4, color="C0", label=r"$J_{mmpc}(p_i)$")
+    moving = dmoc > 0  # staying costs no transfer: no bar (a log axis has no 0)
     ax.bar(
-        k - 0.2 + 0.4,
-        np.maximum(dmoc, 1e-300),
+        k[moving] + 0.2,
+        dmoc[moving],
         width=0.4,
         color="C1",
         label=r"$w\,J_{dmoc}(p_j \to p_i)$",
@@ -64,10 +66,11 @@ def plot_decision(decision, transfer_weight: float, title: str | None = None) ->
     ax.set_xticks(k, [f"{c.position:g}" for c in decision.candidates])
     ax.set(
         xlabel=f"candidate position $p_i$ (arm at $p_j$ = {decision.current:g})",
-        ylabel="cost",
+        ylabel="cost (dimensionless)",
         title=title or f"Decision (30) at t = {decision.time:g}",
     )
-    ax.legend(fontsize="small", loc="best")
+    # beside the axes: inside, it would cover the bars and the p* label
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return fig
 
 

@@ -48,7 +48,7 @@ def plot_spectrum(model, ax: Axes | None = None, title: str | None = None) -> Fi
     ax.plot(n[slow], lam[slow], "o", color="tab:red", ms=8, label="unstable (slow) modes $x_s$")
     for ni, li in zip(n[slow], lam[slow], strict=True):
         ax.annotate(
-            f"$\\lambda_{{{ni}}} = {li:.4g}$",
+            f"$\\lambda_{{{ni}}} = {li:.5g}$",
             (ni, li),
             textcoords="offset points",
             xytext=(8, 6),
@@ -59,7 +59,7 @@ def plot_spectrum(model, ax: Axes | None = None, title: str | None = None) -> Fi
     pde = model.pde
     ax.set(
         xlabel="mode index n",
-        ylabel=r"$\lambda_n$ (1/time)",
+        ylabel=r"$\lambda_n$ (1/time, dimensionless)",
         title=title
         or (
             f"Spectrum: κ = {pde.kappa:g}, η = {pde.eta:g}, {pde.boundary}, "
@@ -116,10 +116,10 @@ def plot_convergence(
     ax_p.plot([], [], "k--", label=f"{study.n_compare}-mode model")
     for ax in (ax_p, ax_d):
         ax.axvline(study.constraint_point, color="k", lw=0.8, alpha=0.4)
-    ax_p.set(xlabel="ζ", ylabel="x(ζ, t)", title="(a) open-loop profiles")
+    ax_p.set(xlabel="position ζ (dimensionless)", ylabel="x(ζ, t)", title="(a) open-loop profiles")
     ax_p.legend(fontsize="small")
     ax_d.set(
-        xlabel="ζ",
+        xlabel="position ζ (dimensionless)",
         ylabel="model − plant",
         title=f"(b) {study.n_compare}-mode error (dotted: actuator; grey: " + r"$\zeta_c$)",
     )
@@ -133,6 +133,9 @@ def plot_convergence(
     ax_n.loglog(N, study.mode_point_error, "^-", label=r"$|x(\zeta_c)|$ vs FE plant")
     ax_n.loglog(N, study.mode_tail[0] * (N / N[0]) ** -1.5, "k:", label="$N^{-3/2}$")
     ax_n.axvline(study.n_compare, color="0.6", lw=0.8)
+    # ticks at the mode counts computed, no crowded minor labels between them
+    ax_n.set_xticks(N, [f"{n:g}" for n in N])
+    ax_n.xaxis.set_minor_formatter(NullFormatter())
     ax_n.set(xlabel="modes N", ylabel="max over t of error", title="(c) modal truncation")
     ax_n.legend(fontsize="small")
 
@@ -141,7 +144,10 @@ def plot_convergence(
     ax_h.loglog(h, study.node_l2_error, "s-", label="L2 profile")
     ax_h.loglog(h, study.node_modal_error[-1] * (h / h[-1]) ** 2, "k:", label="$h^2$")
     ax_h.loglog(h, study.node_l2_error[-1] * (h / h[-1]) ** 1.5, "k--", label="$h^{3/2}$")
+    ax_h.set_xticks(h, [f"{v:.3g}" for v in h])
     ax_h.xaxis.set_minor_formatter(NullFormatter())
-    ax_h.set(xlabel="element size h", ylabel="max over t of error", title="(d) FE grid")
+    ax_h.set(
+        xlabel="element size h (dimensionless)", ylabel="max over t of error", title="(d) FE grid"
+    )
     ax_h.legend(fontsize="small")
     return fig

@@ -51,7 +51,7 @@ def plot_plan(sol, n_modes_shown: int = 6, title: str | None = None) -> Figure:
 
     ax_u.stairs(sol.u, t, baseline=None, label="u(ι+i|ι)")
     _bounds(ax_u, sol.u_bounds, "bounds (29c)")
-    ax_u.set(ylabel="input u", title=title or "MMPC plan over the horizon")
+    ax_u.set(ylabel="input u", title=title or "MMPC plan over the horizon (all dimensionless)")
     ax_u.legend(loc="best", fontsize="small")
 
     for n in range(min(n_modes_shown, sol.x.shape[0])):
@@ -63,7 +63,7 @@ def plot_plan(sol, n_modes_shown: int = 6, title: str | None = None) -> Figure:
     if sol.constraint_value is not None:
         ax_c.plot(t, sol.constraint_value, ".-", ms=3, label=r"$S x_i = x(\zeta_c)$")
     _bounds(ax_c, sol.x_bounds, "bounds (29d)-(29e)")
-    ax_c.set(xlabel="prediction time t", ylabel=r"$x(\zeta_c)$")
+    ax_c.set(xlabel="prediction time t (dimensionless)", ylabel=r"$x(\zeta_c)$")
     ax_s = ax_c.twinx()
     ax_s.plot(t[1:], sol.slack, color="C1", lw=1, label=r"slack $\epsilon_i$")
     ax_s.set_ylabel("slack ε", color="C1")
@@ -100,12 +100,12 @@ def plot_history(
 
     ax_u.stairs(hist.u, hist.t, baseline=None, label="u(t)")
     _bounds(ax_u, u_bounds, "bounds (29c)")
-    ax_u.set(ylabel="input u", title=title or "Closed loop with the modal MPC")
+    ax_u.set(ylabel="input u", title=title or "Closed loop with the modal MPC (all dimensionless)")
     ax_u.legend(loc="best", fontsize="small")
 
     norm = np.asarray(hist.l2_norm, dtype=float)
     ax_n.semilogy(hist.t, np.where(norm > 0, norm, np.nan), label="‖x(·, t)‖")
-    ax_n.set(ylabel="L2 norm")
+    ax_n.set(ylabel=r"$\|x\|_{L^2}$")
     ax_n.legend(loc="best", fontsize="small")
 
     ax_c.plot(hist.t, hist.constraint_value, label=r"$x(\zeta_c, t)$")
@@ -114,6 +114,6 @@ def plot_history(
     ax_c.legend(loc="best", fontsize="small")
 
     ax_s.stairs(hist.slack, hist.t, baseline=0.0, color="C1", label="slack ε (first step)")
-    ax_s.set(xlabel="time t", ylabel="slack ε")
+    ax_s.set(xlabel="time t (dimensionless)", ylabel="slack ε")
     ax_s.legend(loc="best", fontsize="small")
     return fig

@@ -23,7 +23,7 @@ def plot_gramians(positions, observability, controllability, sensors=(), title=N
     for s in sensors:
         ax.axvline(s, color="g", lw=0.8, ls=":")
     ax.set(
-        xlabel="position ζ",
+        xlabel="position ζ (dimensionless)",
         ylabel="λ_min of the Gramian (slow modes)",
         title=title or "Remark 1, both faces: one sensor or one actuator on a node of φ_1",
     )
@@ -36,12 +36,14 @@ def plot_estimate(hist, modes=(0, 1, 2), title=None) -> Figure:
     fig = Figure(figsize=(7, 4.6), layout="constrained")
     ax, ax2 = fig.subplots(2, 1, sharex=True)
     for k, n in enumerate(modes):
-        ax.plot(hist.t, hist.modes[n], color=f"C{k}", label=f"x_{n} (plant)")
-        ax.plot(hist.t, hist.estimate[n], color=f"C{k}", ls="--", label=f"x̂_{n} (filter)")
+        ax.plot(hist.t, hist.modes[n], color=f"C{k}", label=f"$x_{{{n}}}$ (plant)")
+        ax.plot(
+            hist.t, hist.estimate[n], color=f"C{k}", ls="--", label=rf"$\hat x_{{{n}}}$ (filter)"
+        )
     ax.set(ylabel="modal coordinate", title=title or "Estimate (dashed) against the true modes")
     ax.legend(ncol=3, fontsize="small")
     ax2.semilogy(hist.t, np.maximum(hist.estimation_error, 1e-16), color="k")
-    ax2.set(xlabel="t", ylabel="‖x̂ − P_n x‖")
+    ax2.set(xlabel="time t (dimensionless)", ylabel=r"$\|\hat x - P_n x\|$")
     return fig
 
 
@@ -68,12 +70,13 @@ def plot_feedback_comparison(runs: dict, x_bounds, constraint_point: float, titl
     for k, (name, h) in enumerate(runs.items()):
         ax.plot(h.t, h.constraint_value, color=f"C{k}", label=name)
         ax2.step(h.t[:-1], h.u, where="post", color=f"C{k}", label=name)
-    for b in x_bounds:
-        ax.axhline(b, color="r", ls="--", lw=1)
+    for k, b in enumerate(x_bounds):
+        ax.axhline(b, color="r", ls="--", lw=1, label="bounds (29d)–(29e)" if k == 0 else None)
     ax.set(
         ylabel=f"x({constraint_point:g}, t), true plant",
         title=title or "Full state against output feedback",
     )
     ax.legend(fontsize="small")
-    ax2.set(xlabel="t", ylabel="u")
+    ax2.set(xlabel="time t (dimensionless)", ylabel="input u")
+    ax2.legend(fontsize="small")
     return fig

@@ -310,7 +310,7 @@ def plot_comparison(summary: dict, log: bool = True, title: str | None = None) -
         b1 = ax.bar(k - 0.2, sw, width=0.4, color="C2", label="switching policy, starts at p")
         b2 = ax.bar(k + 0.2, fx, width=0.4, color="C0", label="actuator fixed at p")
         ax.set_xticks(k, [f"{row['start']:g}" for row in fair])
-        ax.set_xlabel("start position p")
+        ax.set_xlabel("start position p (dimensionless, as ζ)")
         bars = (b1, b2)
         heights = sw + fx
         default_title = "Does moving pay? Each start position: switching against staying there"
@@ -331,7 +331,6 @@ def plot_comparison(summary: dict, log: bool = True, title: str | None = None) -
             if kind in switching
         )
         ax.set_xticks(range(len(names)), names)
-        ax.set_xlabel("run")
         heights = costs
         default_title = (
             f"Closed-loop cost: the switching policy{origin} against the actuator fixed at "

@@ -49,6 +49,8 @@ def finish(fig: Figure) -> Figure:
         ax.xaxis.label.set_fontsize(label)
         ax.yaxis.label.set_fontsize(label)
         ax.tick_params(which="both", labelsize=text)
+        # the x labels a little lower, clear of the y labels at the corners
+        ax.tick_params(axis="x", which="both", pad=6.0 * scale)
         ax.xaxis.get_offset_text().set_fontsize(text)
         ax.yaxis.get_offset_text().set_fontsize(text)
         legend = ax.get_legend()
@@ -109,3 +111,105 @@ def number_format(values) -> str:
         return ".3e"
     decimals = max(0, 2 - math.floor(math.log10(lo)))
     return f",.{decimals}f"
+
+
+# -- layout checks (what a test can see of a figure fit for a slide) ----------------------
+def _drawn(fig: Figure):
+    """Draw ``fig`` on an Agg canvas (a figure made without pyplot has none); its renderer."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()
+    return canvas.get_renderer()
+
+
+def text_boxes(fig: Figure) -> list[tuple[str, object]]:
+    """Every text ``fig`` shows, with its box in display pixels; a legend is one box.
+
+    Tick labels count only for the ticks inside their axis's view (matplotlib keeps
+    labels of the ticks it does not draw). The texts inside a legend are not listed
+    one by one: the legend's frame is, named ``"legend: <first entry>"``.
+    """
+    renderer = _drawn(fig)
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    legends += list(fig.legends)
+    in_legend = {id(t) for lg in legends for t in lg.findobj(Text)}
+    ticks, shown = set(), []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            span = hi - lo
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                for label in (tick.label1, tick.label2):
+                    ticks.add(id(label))
+                    loc = tick.get_loc()
+                    inside = loc is not None and lo - 1e-9 * span <= loc <= hi + 1e-9 * span
+                    if inside and tick.get_visible() and label.get_visible():
+                        shown.append(label)
+    for t in fig.findobj(Text):
+        if id(t) not in ticks and id(t) not in in_legend and t.get_visible():
+            shown.append(t)
+    boxes = [
+        (t.get_text(), t.get_window_extent(renderer))
+        for t in shown
+        if t.get_text().strip() and t.get_visible()
+    ]
+    for lg in legends:
+        if lg.get_visible():
+            first = lg.get_texts()[0].get_text() if lg.get_texts() else ""
+            boxes.append((f"legend: {first}", lg.get_window_extent(renderer)))
+    return boxes
+
+
+def overlapping_texts(fig: Figure, tolerance: float = 1.0) -> list[tuple[str, str]]:
+    """Pairs of texts of ``fig`` (see :func:`text_boxes`) whose boxes overlap.
+
+    Two boxes overlap when they share more than ``tolerance`` pixels in both directions.
+    """
+    boxes = text_boxes(fig)
+    found = []
+    for i, (a, ba) in enumerate(boxes):
+        for b, bb in boxes[i + 1 :]:
+            dx = min(ba.x1, bb.x1) - max(ba.x0, bb.x0)
+            dy = min(ba.y1, bb.y1) - max(ba.y0, bb.y0)
+            if dx > tolerance and dy > tolerance:
+                found.append((a, b))
+    return found
+
+
+def legends_outside(fig: Figure, tolerance: float = 1.0) -> list[str]:
+    """The legends of ``fig`` that stick out of their axes, or out of the figure.
+
+    A legend placed in its axes (the default anchor) must lie inside the axes; one
+    anchored elsewhere (beside the axes, say) must lie inside the figure.
+    """
+    renderer = _drawn(fig)
+    out = []
+    fig_box = fig.bbox
+    for ax in fig.axes:
+        lg = ax.get_legend()
+        if lg is None or not lg.get_visible():
+            continue
+        box = lg.get_window_extent(renderer)
+        anchor = lg.get_bbox_to_anchor()
+        in_axes = tuple(anchor.bounds) == tuple(ax.bbox.bounds)
+        frame = ax.bbox if in_axes else fig_box
+        if (
+            box.x0 < frame.x0 - tolerance
+            or box.y0 < frame.y0 - tolerance
+            or box.x1 > frame.x1 + tolerance
+            or box.y1 > frame.y1 + tolerance
+        ):
+            out.append(lg.get_texts()[0].get_text() if lg.get_texts() else repr(lg))
+    for lg in fig.legends:
+        box = lg.get_window_extent(renderer)
+        if box.x0 < -tolerance or box.y0 < -tolerance or box.x1 > fig_box.x1 + tolerance:
+            out.append(repr(lg))
+    return out
+
+
+def png_size(png: bytes) -> tuple[int, int]:
+    """Width and height in pixels of a PNG image, from its header."""
+    if png[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError("png must be the bytes of a PNG image")
+    return int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
