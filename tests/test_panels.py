@@ -523,3 +523,32 @@ def test_study_panel_shows_a_given_result_and_runs_afresh_on_its_button():
     pairs += [(fresh.fixed[q], result.fixed[q]) for q in sc.positions]
     for longer, shorter in pairs:
         assert longer.cost >= shorter.cost * (1 - 1e-9), (longer.cost, shorter.cost)
+
+
+def test_the_sweep_panel_draws_clear_maps_with_one_number_format():
+    """A finished sweep's maps (made-up rows: the panel computes nothing), every map drawn
+    and checked like the other panels'; the cost cells share one format, 841 beside 8,632
+    (not 841 beside 8.63e+03)."""
+    import re
+
+    import pandas as pd
+
+    from workbench.sweeps.worker import RESULT_COLUMNS
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for eta in (1.0, paper.ETA, 2.5):
+        for w in (1e-6, 1e-5):
+            for policy in ("switching", "fixed"):
+                row = {c: float(rng.uniform(500.0, 1e4)) for c in RESULT_COLUMNS}
+                row.update(eta=eta, transfer_weight=w, policy=policy, status="ok")
+                row.update(message="", wall_time=0.1, built=1, key=f"{eta}-{w}")
+                rows.append(row)
+    df = pd.DataFrame(rows)
+    p = panels.sweep_panel(df)
+    check_figures(p)
+    p.set(column="cost")
+    check_figures(p)
+    cells = [t.get_text() for ax in p.figures[0].axes for t in ax.texts]
+    assert len(cells) == len(df)
+    assert all(re.fullmatch(r"\d{1,3}(,\d{3})*", c) for c in cells), cells

@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.colors import LogNorm, TwoSlopeNorm
 from matplotlib.figure import Figure
 
+from workbench.plots.style import number_format
 from workbench.sweeps.runner import COLUMNS, benefit_of_moving
 
 
@@ -58,7 +59,7 @@ def _grid(df, fields, column, x, y):
 
 
 def _label(v) -> str:
-    return f"{v:.3g}" if isinstance(v, float) else str(v)
+    return f"{v:.5g}" if isinstance(v, float) else str(v)
 
 
 def _draw(ax, Z, x, y, fields, norm, cmap, label, fig, fmt):
@@ -104,11 +105,12 @@ def plot_map(
     if log and (values > 0).any():
         pos = values[values > 0]
         norm = LogNorm(pos.min(), pos.max()) if pos.min() < pos.max() else None
+    fmt = number_format(values)  # one format for every cell of every map
     fig = Figure(figsize=(5.2 * len(policies), 4.2), layout="constrained")
     for k, policy in enumerate(policies):
         ax = fig.add_subplot(1, len(policies), k + 1)
         Z = _grid(ok[ok["policy"] == policy], fields, column, x, y)
-        _draw(ax, Z, x, y, fields, norm, "viridis", column, fig, ".3g")
+        _draw(ax, Z, x, y, fields, norm, "viridis", column, fig, fmt)
         ax.set_title(policy)
     fig.suptitle((title or column) + note)
     return fig
