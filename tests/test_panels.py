@@ -20,7 +20,7 @@ import workbench as wb
 from workbench import panels
 from workbench.core import paper
 from workbench.panels.panel import float_slider, log_slider
-from workbench.plots.style import legends_outside, overlapping_texts, png_size
+from workbench.plots.style import layout_problems, png_size
 from workbench.reference.arm import min_energy_cost
 from workbench.report.results import run_study
 
@@ -104,23 +104,21 @@ def check_sliders(panel, scenario) -> None:
             assert c.continuous_update is False, name
 
 
-def check_figures(panel, rasterized: bool = True) -> None:
+def check_figures(panel) -> None:
     """No text of a panel's figures covers another, every legend is inside its axes or
     its figure, and each PNG has twice the pixels of the size it is shown at."""
     assert panel.figures
     for fig in panel.figures:
-        assert overlapping_texts(fig) == [], (panel.title, fig.axes[0].get_title())
-        assert legends_outside(fig) == [], panel.title
-    if rasterized:
-        for fig, png, img in zip(panel.figures, panel._png, panel.images.children, strict=True):
-            width, height = png_size(png)
-            assert width >= 2 * int(img.width) - 1, (panel.title, width, img.width)
-            w_in, h_in = fig.get_size_inches()
-            # matplotlib truncates a fractional pixel
-            assert abs(width - w_in * panels.DPI) < 1 and abs(height - h_in * panels.DPI) < 1
-            assert panels.DPI >= 144
-        _, metadata = panel._repr_mimebundle_()
-        assert metadata["image/png"]["width"] == max(int(i.width) for i in panel.images.children)
+        assert layout_problems(fig) == [], (panel.title, fig.axes[0].get_title())
+    for fig, img in zip(panel.figures, panel.images.children, strict=True):
+        width, height = png_size(bytes(img.value))
+        assert width >= 2 * int(img.width) - 1, (panel.title, width, img.width)
+        w_in, h_in = fig.get_size_inches()
+        # matplotlib truncates a fractional pixel
+        assert abs(width - w_in * panels.DPI) < 1 and abs(height - h_in * panels.DPI) < 1
+        assert panels.DPI >= 144
+    _, metadata = panel._repr_mimebundle_()
+    assert metadata["image/png"]["width"] == max(int(i.width) for i in panel.images.children)
 
 
 @pytest.mark.parametrize(
@@ -483,8 +481,8 @@ def test_a_heavier_arm_costs_more_to_move(decision):
 def test_closed_loop_panel_runs_on_its_button_only():
     p = panels.closed_loop_panel(steps=20)
     assert p.button is not None and p.updates == 1
+    # its figures are Figs. 4 and 5 of the main job, whose layout test_report_figures checks
     check_sliders(p, wb.paper_scenario())
-    check_figures(p, rasterized=False)  # Figs. 4 and 5 (their PNGs: test_report_figures)
     cost = p.numbers["closed-loop cost"]
     p.controls["steps"].value = 30
     assert p.updates == 1  # a slider alone does not run the loop
@@ -511,8 +509,7 @@ def test_study_panel_shows_a_given_result_and_runs_afresh_on_its_button():
     assert p.updates == 1 and p.result[0] is result  # shown, not recomputed
     assert p.numbers["switching"] == result.switching.cost
     assert len(p.images.children) == 5
-    check_sliders(p, sc)
-    check_figures(p, rasterized=False)
+    check_sliders(p, sc)  # its figures are the main job's: test_report_figures checks them
     p.controls["steps"].value = 20
     p.button.click()
     fresh, _ = p.result

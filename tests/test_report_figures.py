@@ -23,6 +23,7 @@ from workbench.plots import study as plots
 from workbench.plots.style import (
     MIN_FONT,
     SLIDE_SIZE,
+    layout_problems,
     legends_outside,
     overlapping_texts,
     png_size,
@@ -220,8 +221,7 @@ def test_no_text_covers_another_and_every_legend_is_inside(figures):
     """Tick labels, axis labels, titles, annotations, bar labels and legends of every
     main-job figure, drawn: no two boxes overlap, each legend lies in its axes."""
     for name, fig in figures.items():
-        assert overlapping_texts(fig) == [], name
-        assert legends_outside(fig) == [], name
+        assert layout_problems(fig) == [], name
 
 
 def test_the_layout_checks_see_an_overlap_and_a_legend_outside():

@@ -123,14 +123,15 @@ def _drawn(fig: Figure):
     return canvas.get_renderer()
 
 
-def text_boxes(fig: Figure) -> list[tuple[str, object]]:
+def text_boxes(fig: Figure, renderer=None) -> list[tuple[str, object]]:
     """Every text ``fig`` shows, with its box in display pixels; a legend is one box.
 
     Tick labels count only for the ticks inside their axis's view (matplotlib keeps
     labels of the ticks it does not draw). The texts inside a legend are not listed
-    one by one: the legend's frame is, named ``"legend: <first entry>"``.
+    one by one: the legend's frame is, named ``"legend: <first entry>"``. ``fig`` is
+    drawn first unless the ``renderer`` of a drawing is given.
     """
-    renderer = _drawn(fig)
+    renderer = renderer or _drawn(fig)
     legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
     legends += list(fig.legends)
     in_legend = {id(t) for lg in legends for t in lg.findobj(Text)}
@@ -161,12 +162,12 @@ def text_boxes(fig: Figure) -> list[tuple[str, object]]:
     return boxes
 
 
-def overlapping_texts(fig: Figure, tolerance: float = 1.0) -> list[tuple[str, str]]:
+def overlapping_texts(fig: Figure, tolerance: float = 1.0, renderer=None) -> list[tuple[str, str]]:
     """Pairs of texts of ``fig`` (see :func:`text_boxes`) whose boxes overlap.
 
     Two boxes overlap when they share more than ``tolerance`` pixels in both directions.
     """
-    boxes = text_boxes(fig)
+    boxes = text_boxes(fig, renderer)
     found = []
     for i, (a, ba) in enumerate(boxes):
         for b, bb in boxes[i + 1 :]:
@@ -177,13 +178,13 @@ def overlapping_texts(fig: Figure, tolerance: float = 1.0) -> list[tuple[str, st
     return found
 
 
-def legends_outside(fig: Figure, tolerance: float = 1.0) -> list[str]:
+def legends_outside(fig: Figure, tolerance: float = 1.0, renderer=None) -> list[str]:
     """The legends of ``fig`` that stick out of their axes, or out of the figure.
 
     A legend placed in its axes (the default anchor) must lie inside the axes; one
     anchored elsewhere (beside the axes, say) must lie inside the figure.
     """
-    renderer = _drawn(fig)
+    renderer = renderer or _drawn(fig)
     out = []
     fig_box = fig.bbox
     for ax in fig.axes:
@@ -206,6 +207,15 @@ def legends_outside(fig: Figure, tolerance: float = 1.0) -> list[str]:
         if box.x0 < -tolerance or box.y0 < -tolerance or box.x1 > fig_box.x1 + tolerance:
             out.append(repr(lg))
     return out
+
+
+def layout_problems(fig: Figure) -> list[str]:
+    """What a test can see wrong in ``fig``'s layout, drawn once: texts that overlap
+    (:func:`overlapping_texts`) and legends outside (:func:`legends_outside`)."""
+    renderer = _drawn(fig)
+    problems = [f"{a!r} overlaps {b!r}" for a, b in overlapping_texts(fig, renderer=renderer)]
+    problems += [f"legend outside: {x!r}" for x in legends_outside(fig, renderer=renderer)]
+    return problems
 
 
 def png_size(png: bytes) -> tuple[int, int]:
