@@ -7,8 +7,12 @@ slide-sized :class:`matplotlib.figure.Figure` (16:9, text ≥ 14 pt at 1280 px; 
 
 In the paper's study everything happens in the first half time unit of four: the arm
 moves, the input acts and the state decays. So the time-axis figures show that interval,
-:func:`active_interval`, large, and the whole run in a narrow panel beside it with the
-zoomed interval shaded.
+:func:`active_interval`, large, and (Figs. 4, 5 and the constraint) the whole run in a
+narrow panel beside it with the zoomed interval shaded. Fig. 3 has no such panel: after
+the interval its state is nearly zero, a white strip; its title says how small.
+
+Every axis says what its quantity is, "dimensionless" as the paper has it
+(:mod:`workbench.plots.style`).
 
 The arm is drawn as its DMOC trajectory: the committed nodes :math:`q_k` joined by
 straight lines, the interpolant of DMOC's own discretization (the discrete velocity
