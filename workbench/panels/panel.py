@@ -411,8 +411,8 @@ def on_grid(value: float, lo: float, step: float) -> float:
     else ``lo`` shifted up by less than a step so that it is.
     """
     k = (value - lo) / step
-    if abs(k - round(k)) <= 1e-9 or not math.isfinite(k):
-        return lo
+    if not math.isfinite(k) or k < 0 or abs(k - round(k)) <= 1e-9:
+        return lo  # on the grid already, or below the slider's range (which clamps it)
     return value - math.floor(k) * step
 
 
