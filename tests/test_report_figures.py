@@ -257,3 +257,19 @@ def test_a_main_job_png_is_1280_px_wide():
         {"fair": [{"start": 0.1, "switching_cost": 778.0, "fixed_cost": 13377.0}]}
     )
     assert png_size(report.png_bytes(fig)) == (1280, 720)
+
+
+def test_a_slack_that_is_zero_all_along_gets_no_empty_axis():
+    """Notebook 03's closed-loop figure: a zero slack has one tick, 0, and says so."""
+    from workbench.plots.mmpc import plot_history
+
+    t = np.linspace(0.0, 1.0, 11)
+    hist = types.SimpleNamespace(
+        t=t, u=-np.ones(10), l2_norm=np.exp(-t), constraint_value=np.sin(t), slack=np.zeros(10)
+    )
+    ax_s = plot_history(hist, (-9, 9), (-1, 2)).axes[3]
+    assert list(ax_s.get_yticks()) == [0.0]
+    assert "= 0 throughout" in ax_s.get_title()
+    hist.slack = np.linspace(0.0, 0.5, 10)
+    ax_s = plot_history(hist, (-9, 9), (-1, 2)).axes[3]
+    assert ax_s.get_title() == "" and len(ax_s.get_yticks()) > 1

@@ -64,11 +64,15 @@ def plot_plan(sol, n_modes_shown: int = 6, title: str | None = None) -> Figure:
         ax_c.plot(t, sol.constraint_value, ".-", ms=3, label=r"$S x_i = x(\zeta_c)$")
     _bounds(ax_c, sol.x_bounds, "bounds (29d)-(29e)")
     ax_c.set(xlabel="prediction time t (dimensionless)", ylabel=r"$x(\zeta_c)$")
-    ax_s = ax_c.twinx()
-    ax_s.plot(t[1:], sol.slack, color="C1", lw=1, label=r"slack $\epsilon_i$")
-    ax_s.set_ylabel("slack ε", color="C1")
     lines = ax_c.get_legend_handles_labels()
-    slack = ax_s.get_legend_handles_labels()
+    slack = ([], [])
+    if np.max(sol.slack, initial=0.0) > 0:
+        ax_s = ax_c.twinx()
+        ax_s.plot(t[1:], sol.slack, color="C1", lw=1, label=r"slack $\epsilon_i$")
+        ax_s.set_ylabel("slack ε", color="C1")
+        slack = ax_s.get_legend_handles_labels()
+    else:  # no axis for a slack that is zero all along: the title says so
+        ax_c.set_title(r"slack $\epsilon_i$ = 0 over the whole horizon", fontsize="small")
     ax_c.legend(lines[0] + slack[0], lines[1] + slack[1], loc="best", fontsize="small")
     return fig
 
@@ -116,4 +120,8 @@ def plot_history(
     ax_s.stairs(hist.slack, hist.t, baseline=0.0, color="C1", label="slack ε (first step)")
     ax_s.set(xlabel="time t (dimensionless)", ylabel="slack ε")
     ax_s.legend(loc="best", fontsize="small")
+    if not np.max(hist.slack, initial=0.0) > 0:  # zero all along: one tick, and say so
+        ax_s.set_ylim(-1.0, 1.0)
+        ax_s.set_yticks([0.0])
+        ax_s.set_title("slack ε = 0 throughout", fontsize="small")
     return fig
