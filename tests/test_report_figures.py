@@ -129,6 +129,12 @@ def test_fig3_to_5_labels(study, figures):
     # Gouraud: one colour per node, blended between them (nearest-pixel shading has one
     # more edge than values along each axis)
     assert mesh.get_coordinates().shape[:2] == mesh.get_array().shape
+    # the title says what the zoom leaves out: nothing in 30 samples (0.48 time units);
+    # zoomed to 0.3, how small the state is afterwards, from the plant's profile
+    assert ax.get_title().endswith(", the whole run")
+    title = plots.plot_profile(h, zoom=0.3).axes[0].get_title()
+    later = np.abs(h.profile[h.t > 0.3]).max() / np.abs(h.profile).max()
+    assert title.endswith(f"t ≤ 0.3 of {h.t[-1]:g}, later $|x|$ ≤ {later:.1%} of its peak")
 
     ax = figures["fig4_input.png"].axes[0]
     assert _legend_texts(ax) == ["input $u(t)$", "bounds (29c)"]

@@ -43,6 +43,8 @@ from workbench.plots.style import (
 )
 
 BOUND_STYLE = {"color": "tab:red", "ls": "--", "lw": 1.5}
+#: The title of Fig. 3 (:func:`plot_profile`), before what it says of the zoom.
+FIG3_TITLE = r"Fig. 3: state $x(\zeta, t)$ of the PDE"
 ZOOM_STYLE = {"color": "0.85", "zorder": 0}
 
 
@@ -129,8 +131,8 @@ def plot_profile(hist, zoom: float | None = None, title: str | None = None) -> F
     The interval ``[0, zoom]`` (default :func:`active_interval`), Gouraud-shaded between
     the plant's nodes and samples. The colour scale is symmetric about 0. There is no
     whole-run panel: after the interval the state is small (its colour is white), and
-    the figure says how small, :math:`\max |x|` after ``zoom`` as a share of the
-    largest :math:`|x|`.
+    the title (``title`` too, if given) says how small, :math:`\max |x|` after ``zoom``
+    as a share of the largest :math:`|x|`.
     """
     zoom = active_interval(hist) if zoom is None else float(zoom)
     fig = slide_figure()
@@ -154,7 +156,7 @@ def plot_profile(hist, zoom: float | None = None, title: str | None = None) -> F
     ax.set(
         xlabel=TIME,
         ylabel=ZETA,
-        title=title or rf"Fig. 3: state $x(\zeta, t)$ of the PDE, {shown}",
+        title=f"{title or FIG3_TITLE}, {shown}",
     )
     ax.legend(loc="lower right")
     fig.colorbar(mesh, ax=ax, label=STATE)
