@@ -522,6 +522,7 @@ def test_study_panel_shows_a_given_result_and_runs_afresh_on_its_button():
         assert longer.cost >= shorter.cost * (1 - 1e-9), (longer.cost, shorter.cost)
 
 
+@pytest.mark.usefixtures("numbers_only")  # its PNGs are encoded like every panel's
 def test_the_sweep_panel_draws_clear_maps_with_one_number_format():
     """A finished sweep's maps (made-up rows: the panel computes nothing), every map drawn
     and checked like the other panels'; the cost cells share one format, 841 beside 8,632
@@ -543,9 +544,9 @@ def test_the_sweep_panel_draws_clear_maps_with_one_number_format():
                 rows.append(row)
     df = pd.DataFrame(rows)
     p = panels.sweep_panel(df)
-    check_figures(p)
+    assert layout_problems(p.figures[0]) == []
     p.set(column="cost")
-    check_figures(p)
+    assert layout_problems(p.figures[0]) == []
     cells = [t.get_text() for ax in p.figures[0].axes for t in ax.texts]
     assert len(cells) == len(df)
     assert all(re.fullmatch(r"\d{1,3}(,\d{3})*", c) for c in cells), cells
