@@ -13,10 +13,10 @@ then does one of
     and, in a cell appended to the notebook, export the variables the tests take as
     arguments (one ``dill`` file each) for the re-check;
 ``recheck``
-    in a fresh interpreter that never runs the notebook, run pristine copies of the
-    tests against those exported variables (:mod:`recheck`: the variables are loaded,
-    and the submission's functions called, in a separate process that hands back data
-    only).
+    in a fresh interpreter in isolated mode (``python -I``) that never runs the
+    notebook, run pristine copies of the tests against those exported variables
+    (:mod:`recheck`: the variables are loaded, and the submission's functions called,
+    in a separate process that hands back data only).
 
 The result is one JSON object written to the pipe, which no process the submission
 starts inherits. The grader validates it and never unpickles anything.
@@ -29,11 +29,19 @@ import os
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+HERE = str(Path(__file__).resolve().parent)
+sys.path.insert(0, HERE)
 
 # this folder, on the path just above; imported before the sandbox hides it
 import sandbox  # noqa: E402
 from recheck import run as recheck  # noqa: E402  (the ``recheck`` task)
+
+# The re-check runs in Python's isolated mode (``-I``: no script folder, working folder,
+# PYTHONPATH or user site on the path); this folder was needed only for the two imports
+# above, and the folders the grader's PYTHONPATH named (the workbench of a checkout)
+# come after the standard library, so nothing can shadow it.
+if sys.flags.isolated:
+    sys.path.remove(HERE)
 
 EXPORT_CELL = """\
 def __export_for_recheck(names, folder):
@@ -53,14 +61,29 @@ del __export_for_recheck
 """
 
 
+#: characters of a failed test's message handed back (the grader cuts it further)
+MAX_MESSAGE = 4000
+
+
 def _scores_of(test_files) -> dict:
-    """``{question: {"score", "possible", "tests": {test: passed}}}`` of otter's test files."""
+    """``{question: {"score", "possible", "tests", "messages"}}`` of otter's test files.
+
+    ``tests`` maps otter's name of each test to whether it passed; ``messages`` maps
+    each failed test's name to otter's message (the failure output), cut short. The
+    grader shows a message only for a public test (``--feedback``).
+    """
     out = {}
     for tf in test_files:
+        results = tf.test_case_results
         out[tf.name] = {
             "score": float(tf.score),
             "possible": float(tf.possible),
-            "tests": {r.test_case.name: bool(r.passed) for r in tf.test_case_results},
+            "tests": {r.test_case.name: bool(r.passed) for r in results},
+            "messages": {
+                r.test_case.name: str(r.message or "")[:MAX_MESSAGE]
+                for r in results
+                if not r.passed
+            },
         }
     return out
 
@@ -80,6 +103,10 @@ def grade(spec: dict, here: Path) -> dict:
     got = nb.metadata.get("otter", {}).get("assignment_name")
     if spec.get("assignment") and got != spec["assignment"]:
         return {"error": f"not a notebook of assignment {spec['assignment']!r} (it says {got!r})"}
+    # the id the notebook names (build.py --roster writes it), read before any of its
+    # code runs; the grader compares it with the roster's and shows it only if plain
+    declared = nb.metadata.get("workbench", {})
+    declared = declared.get("student_id") if isinstance(declared, dict) else None
     cell = EXPORT_CELL.format(names=spec["export"], folder=str(here / "export"))
     nb.cells.append(nbformat.v4.new_code_cell(cell))
     graded = submission / ".graded.ipynb"
@@ -95,6 +122,8 @@ def grade(spec: dict, here: Path) -> dict:
         force_python3_kernel=False,
     )
     result = {"questions": {}}
+    if isinstance(declared, str):
+        result["declared_id"] = declared[:200]
     for name in sorted(results.results):
         tf = results.results[name]
         result["questions"].update(_scores_of([tf]))
@@ -109,6 +138,10 @@ def grade(spec: dict, here: Path) -> dict:
 def main() -> None:
     spec_path = Path(sys.argv[1])
     spec = json.loads(spec_path.read_text(encoding="utf-8"))
+    if sys.flags.isolated:
+        stdlib = os.path.dirname(os.__file__)
+        at = next((i + 1 for i, e in enumerate(sys.path) if e == stdlib), len(sys.path))
+        sys.path[at:at] = [e for e in spec.get("sys_path", []) if e not in sys.path]
     fd = spec["result_fd"]
     os.set_inheritable(fd, False)  # the kernel and whatever it starts never get the pipe
     private = spec_path.parent

@@ -1,12 +1,9 @@
 """DMOC + modal MPC workbench for a reaction-diffusion bar with a moving actuator arm.
 
-The subpackages follow the paper; each imports only from those listed before it
-(``docs/architecture.md``; the contract is ``[tool.importlinter]`` in ``pyproject.toml``):
+The subpackages follow the paper, in its order:
 
-* :mod:`workbench.core` — errors, argument checks, the paper's numbers, threads, outputs.
 * :mod:`workbench.dmoc` — the actuator arm and its DMOC quadratic program (§II-A).
 * :mod:`workbench.modal` — the reaction-diffusion PDE and its modal model (§II-B, C).
-* :mod:`workbench.reference` — independent textbook solutions, for the tests and notebooks.
 * :mod:`workbench.plant` — the high-fidelity plants used as the truth.
 * :mod:`workbench.mpc` — modal MPC with slack-softened point-state constraints (§II-D).
 * :mod:`workbench.loop` — the closed loop, point sensors, a modal Kalman filter and
@@ -17,6 +14,12 @@ The subpackages follow the paper; each imports only from those listed before it
 * :mod:`workbench.plots`, :mod:`workbench.report`, :mod:`workbench.panels` — figures,
   what ``reproduce`` writes, the notebooks' slider panels.
 * :mod:`workbench.site`, :mod:`workbench.cli` — the course site and the command line.
+* :mod:`workbench.reference` — independent textbook solutions, for tests and notebooks.
+* :mod:`workbench.core` — under all of them: errors, argument checks, the paper's
+  numbers, threads, outputs.
+
+Each imports only from the layers below it (``docs/architecture.md``; the contract is
+``[tool.importlinter]`` in ``pyproject.toml``).
 """
 
 from __future__ import annotations
@@ -38,11 +41,13 @@ _EXPORTS = {
     "FiniteElementPlant": "plant", "ModalPlant": "plant", "PlantRun": "plant",
     "simulate": "policy",
     "Scenario": "scenario", "load_scenario": "scenario", "paper_scenario": "scenario",
+    "show": "core.show",
     "sweep": "sweeps",
 }  # fmt: skip
 
 if TYPE_CHECKING:  # the same names, for type checkers and editors
     from workbench.core.errors import InfeasibleError, SolveError
+    from workbench.core.show import show
     from workbench.dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
     from workbench.loop import Observer, build_observer
     from workbench.modal import ModalModel, ReactionDiffusion, dynamics_constraints, modal_model
@@ -74,6 +79,7 @@ __all__ = [
     "load_scenario",
     "modal_model",
     "paper_scenario",
+    "show",
     "simulate",
     "sweep",
 ]

@@ -45,7 +45,7 @@ from workbench.dmoc.arm import Arm
 from workbench.dmoc.build import build_dmoc
 from workbench.loop.observer import Observer
 from workbench.loop.output_feedback import OutputFeedback, backed_off_bounds, scenario_observer
-from workbench.loop.run import History, closed_loop, simulate_fixed
+from workbench.loop.run import History, Schedule, closed_loop, simulate_fixed
 from workbench.modal.galerkin import ModalModel, modal_model
 from workbench.mpc.build import build_mmpc
 from workbench.mpc.problem import MMPCProblem
@@ -127,7 +127,7 @@ def transfer_table(scenario: Scenario) -> TransferTable:
 
 
 class SwitchingPolicy:
-    """The actuator activation policy as a schedule for :func:`~workbench.loop.run.closed_loop`.
+    r"""The actuator activation policy as a schedule for :func:`~workbench.loop.run.closed_loop`.
 
     Call it with ``(step, modal_state, previous_input)``; it returns the actuator path over the MPC
     horizon and records its :class:`Decision` objects in :attr:`decisions`. After a
@@ -136,13 +136,13 @@ class SwitchingPolicy:
 
     With ``prune`` (the default) a decision skips the candidates that provably cannot
     win. Every term of a score is nonnegative (the MPC's cost is a sum of squares plus a
-    nonnegative slack penalty; an infeasible candidate scores :math:`+\\infty`), so a
+    nonnegative slack penalty; an infeasible candidate scores :math:`+\infty`), so a
     move :math:`p_j \to p_i` scores at least :math:`w J_{dmoc}(p_j \to p_i)`, and the
     arm moves only if a move scores strictly less than staying. So when
 
     .. math::
 
-        J_{mmpc}(p_j) + w J_{dmoc}(p_j \to p_j) \\le w \\min_{i \ne j} J_{dmoc}(p_j \to p_i),
+        J_{mmpc}(p_j) + w J_{dmoc}(p_j \to p_j) \le w \min_{i \ne j} J_{dmoc}(p_j \to p_i),
 
     the decision is "stay" whatever the moves' MPC costs are, and they are not solved;
     the :class:`Decision` then records the staying candidate only. Choices, plans and
@@ -340,7 +340,7 @@ class Study:
 def simulate(
     scenario: Scenario,
     steps: int,
-    policy: str = "switching",
+    policy: str | Schedule = "switching",
     plant=None,
     position: float | None = None,
     progress: bool = False,
@@ -355,8 +355,12 @@ def simulate(
         The study; see :func:`~workbench.scenario.paper_scenario`.
     steps : int
         Number of samples (250 samples of h = 0.016 make the paper's 4 time units).
-    policy : {"switching", "fixed"}
-        The activation policy (30), or the actuator held at ``position``.
+    policy : {"switching", "fixed"} or callable
+        The activation policy (30), the actuator held at ``position``, or a policy of
+        your own: a :data:`~workbench.loop.run.Schedule`, called as
+        ``policy(step, x, u_prev)`` at every sample, that returns the actuator positions
+        over the MPC horizon, shape ``(scenario.horizon,)``. Its attribute
+        ``decisions``, if it has one, is recorded in the History at the end.
     plant : optional
         The high-fidelity plant; by default the scenario's.
     position : float, optional
@@ -379,8 +383,10 @@ def simulate(
             f"scenario must be a Scenario (e.g. workbench.paper_scenario()), got {scenario!r}"
         )
     steps = check.integer_at_least("steps", steps, 1)
-    if policy not in POLICIES:
-        raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
+    if not callable(policy) and policy not in POLICIES:
+        raise ValueError(f"policy must be one of {POLICIES} or a callable, got {policy!r}")
+    if position is not None and policy != "fixed":
+        raise ValueError("position is only used with policy='fixed'")
     study = study if study is not None else Study(scenario)
     if study.scenario != scenario:
         raise ValueError("study was built for a different scenario")
@@ -400,9 +406,10 @@ def simulate(
             fast=study.fast,
             feedback=study.feedback(),
         )
-    if position is not None:
-        raise ValueError("position is only used with policy='fixed'")
-    schedule = SwitchingPolicy(scenario, study.mpc, table, fast=study.fast, prune=prune)
+    if callable(policy):  # the user's policy
+        schedule = policy
+    else:
+        schedule = SwitchingPolicy(scenario, study.mpc, table, fast=study.fast, prune=prune)
     return closed_loop(
         study.mpc,
         plant,
@@ -410,7 +417,7 @@ def simulate(
         steps,
         schedule,
         progress=progress,
-        decisions=lambda: tuple(schedule.decisions),
+        decisions=lambda: tuple(getattr(schedule, "decisions", ())),
         fast=study.fast,
         feedback=study.feedback(),
     )
