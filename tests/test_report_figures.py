@@ -20,7 +20,16 @@ from matplotlib.lines import Line2D
 import workbench as wb
 from workbench import report
 from workbench.plots import study as plots
-from workbench.plots.style import MIN_FONT, SLIDE_SIZE, texts
+from workbench.plots.style import (
+    MIN_FONT,
+    SLIDE_SIZE,
+    layout_problems,
+    legends_outside,
+    overlapping_texts,
+    png_size,
+    slide_figure,
+    texts,
+)
 
 STEPS = 30
 
@@ -109,9 +118,23 @@ def test_zoom_shows_where_things_happen():
 def test_fig3_to_5_labels(study, figures):
     result, _ = study
     h = result.switching
-    ax = figures["fig3_profile.png"].axes[0]
-    assert ax.get_xlabel() == "t" and ax.get_ylabel() == r"$\zeta$"
+    fig = figures["fig3_profile.png"]
+    ax = fig.axes[0]
+    assert len(fig.axes) == 2  # the profile and its colour bar: no whole-run inset
+    assert ax.get_xlabel() == "time t (dimensionless)"
+    assert ax.get_ylabel() == r"position $\zeta$ on the bar (dimensionless)"
+    assert fig.axes[1].get_ylabel() == r"state $x(\zeta, t)$ (dimensionless)"
     assert _legend_texts(ax) == ["arm $q(t)$ (DMOC)"]
+    (mesh,) = ax.collections
+    # Gouraud: one colour per node, blended between them (nearest-pixel shading has one
+    # more edge than values along each axis)
+    assert mesh.get_coordinates().shape[:2] == mesh.get_array().shape
+    # the title says what the zoom leaves out: nothing in 30 samples (0.48 time units);
+    # zoomed to 0.3, how small the state is afterwards, from the plant's profile
+    assert ax.get_title().endswith(", the whole run")
+    title = plots.plot_profile(h, zoom=0.3).axes[0].get_title()
+    later = np.abs(h.profile[h.t > 0.3]).max() / np.abs(h.profile).max()
+    assert title.endswith(f"t ≤ 0.3 of {h.t[-1]:g}, later $|x|$ ≤ {later:.1%} of its peak")
 
     ax = figures["fig4_input.png"].axes[0]
     assert _legend_texts(ax) == ["input $u(t)$", "bounds (29c)"]
@@ -149,8 +172,15 @@ def test_constraint_figure_shows_a_binding_run(study, figures):
         assert {r"$x_{\mathrm{min}} = -1$", r"$x_{\mathrm{max}} = 2$"} <= {
             t.get_text() for t in ax.texts
         }
-        assert r"slack $\epsilon$" in _legend_texts(ax)
         assert "bounds (29d)–(29e)" in _legend_texts(ax)
+    # the switching run's slack is zero all along: no axis for it, the title says so
+    assert np.max(study[0].switching.slack) == 0.0
+    assert r"slack $\epsilon$ = 0 throughout" in top.get_title()
+    assert r"slack $\epsilon$" not in _legend_texts(top)
+    assert r"slack $\epsilon$" in _legend_texts(bottom)
+    slack_axes = [ax for ax in fig.axes if ax.get_ylabel().startswith(r"slack $\epsilon$")]
+    assert len(slack_axes) == 1  # the binding run's only
+    assert slack_axes[0].get_ylim()[1] > 0.0 and slack_axes[0].get_ylim()[1] < 1.0
     assert r"$\zeta_c = 0.41$" in fig.get_suptitle()
 
 
@@ -161,7 +191,11 @@ def test_comparison_has_values_and_a_log_option(study):
         ax = plots.plot_comparison(summary, log=log).axes[0]
         assert ax.get_yscale() == ("log" if log else "linear")
         labels = [t.get_text() for t in ax.texts]
-        assert labels == [f"{c:.4g}" for c in costs]
+        # one format for every value of the figure: the same decimals, no exponent
+        assert labels == [f"{c:,.0f}" for c in costs]
+    ax = plots.plot_comparison(summary).axes[0]
+    assert _legend_texts(ax) == ["switching policy from 0.1", "actuator fixed at p"]
+    assert ax.get_title().startswith("Closed-loop cost: the switching policy from 0.1")
     fair = {
         "fair": [
             {"start": 0.1, "switching_cost": 778.0, "fixed_cost": 13377.0},
@@ -169,7 +203,7 @@ def test_comparison_has_values_and_a_log_option(study):
         ]
     }
     ax = plots.plot_comparison(fair).axes[0]
-    assert [t.get_text() for t in ax.texts] == ["778", "480", "1.338e+04", "480"]
+    assert [t.get_text() for t in ax.texts] == ["778", "480", "13,377", "480"]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["0.1", "0.5"]
     assert _legend_texts(ax) == ["switching policy, starts at p", "actuator fixed at p"]
 
@@ -187,3 +221,61 @@ def test_fig2_follows_the_positions_and_the_energy_figure_names_its_oscillator()
     assert "unit oscillator" in ax.get_title() and "ω = 2π" in ax.get_title()
     assert "not the arm" in ax.get_title()
     assert _legend_texts(ax) == ["variational, α = ½", "variational, α = 0", "explicit Euler"]
+
+
+def test_no_text_covers_another_and_every_legend_is_inside(figures):
+    """Tick labels, axis labels, titles, annotations, bar labels and legends of every
+    main-job figure, drawn: no two boxes overlap, each legend lies in its axes."""
+    for name, fig in figures.items():
+        assert layout_problems(fig) == [], name
+
+
+def test_the_layout_checks_see_an_overlap_and_a_legend_outside():
+    """The checks above can fail: two texts at one place, a legend pushed out."""
+    fig = slide_figure()
+    ax = fig.add_subplot()
+    ax.plot([0, 1], [0, 1], label="a line")
+    ax.text(0.5, 0.5, "first")
+    ax.text(0.5, 0.5, "second")
+    ax.legend(loc="upper left", bbox_to_anchor=(0.9, 1.0), bbox_transform=ax.transAxes)
+    assert ("first", "second") in overlapping_texts(fig)
+    assert legends_outside(fig) == []  # anchored beside the axes: inside the figure is enough
+    ax.legend(loc="center left", bbox_to_anchor=(1.5, 0.5))
+    assert legends_outside(fig) == ["a line"]
+    fig2 = slide_figure()
+    ax2 = fig2.add_subplot()
+    ax2.plot([0, 1], [0, 1], label="inside")
+    ax2.legend(loc="upper left")
+    assert legends_outside(fig2) == []
+
+
+def test_every_axis_says_what_its_quantity_is(figures):
+    """Each labelled axis names its quantity with its unit or "dimensionless"."""
+    for name, fig in figures.items():
+        for ax in fig.axes:
+            for label in (ax.get_xlabel(), ax.get_ylabel()):
+                if label:
+                    assert "dimensionless" in label or "unit" in label, (name, label)
+
+
+def test_a_main_job_png_is_1280_px_wide():
+    fig = plots.plot_comparison(
+        {"fair": [{"start": 0.1, "switching_cost": 778.0, "fixed_cost": 13377.0}]}
+    )
+    assert png_size(report.png_bytes(fig)) == (1280, 720)
+
+
+def test_a_slack_that_is_zero_all_along_gets_no_empty_axis():
+    """Notebook 03's closed-loop figure: a zero slack has one tick, 0, and says so."""
+    from workbench.plots.mmpc import plot_history
+
+    t = np.linspace(0.0, 1.0, 11)
+    hist = types.SimpleNamespace(
+        t=t, u=-np.ones(10), l2_norm=np.exp(-t), constraint_value=np.sin(t), slack=np.zeros(10)
+    )
+    ax_s = plot_history(hist, (-9, 9), (-1, 2)).axes[3]
+    assert list(ax_s.get_yticks()) == [0.0]
+    assert "= 0 throughout" in ax_s.get_title()
+    hist.slack = np.linspace(0.0, 0.5, 10)
+    ax_s = plot_history(hist, (-9, 9), (-1, 2)).axes[3]
+    assert ax_s.get_title() == "" and len(ax_s.get_yticks()) > 1
