@@ -266,3 +266,29 @@ def test_homogeneous_where_no_bound_binds(n_modes, horizon, exponent, seed):
         # R‖u‖² makes the cost strongly convex: J(u) - J* >= R ‖u - u*‖² for a feasible u
         bound = math.sqrt(2e-6 * s * s * ref.cost / mpc.R)
         assert np.linalg.norm(sol.u - s * ref.u) <= bound, path
+
+
+@pytest.mark.parametrize("exponent", [-9, -11, -13, -15])
+def test_states_far_below_the_bounds_keep_the_homogeneous_optimum(exponent):
+    """Where a closed loop ends (a one-mode model's state falls to 1e-14 in 30 samples):
+    the slack's weight rho / s and the bounds / s of the fast path's units reach 1e19, and
+    DAQP called the QP infeasible from 2.8e-11 on, the fallback returned a plan that cost
+    6e10 times the optimum, and the readable default accepted Clarabel's 4.9e-9 for a
+    cost of 1e-19. The truth: homogeneity, J(s x0) = s² J(x0), with J(x0) at x0 = 1e-3
+    (every bound inactive there, so it holds at every smaller scale)."""
+    model = model_of(1)
+    paths = {
+        "fast": wb.build_mmpc(
+            model, 50, 100.0, 0.01, (-9.0, 9.0), (-1.0, 2.0), ZETA_C,
+            formulation="condensed", solver="DAQP",
+        ),
+        "sparse": wb.build_mmpc(model, 50, 100.0, 0.01, (-9.0, 9.0), (-1.0, 2.0), ZETA_C),
+    }  # fmt: skip
+    ref = paths["fast"].solve(np.array([1e-3]), 0.5, fast=True)
+    assert ref.ok and np.all(np.abs(ref.u) < 8.0)
+    s = 10.0**exponent / 1e-3
+    for name, mpc in paths.items():
+        sol = mpc.solve(np.array([10.0**exponent]), 0.5, fast=name == "fast")
+        assert sol.ok, (name, sol.status)
+        assert abs(sol.cost - s * s * ref.cost) <= 1e-9 * s * s * ref.cost, name
+        assert np.allclose(sol.u, s * ref.u, rtol=1e-6, atol=1e-6 * s * np.abs(ref.u).max())

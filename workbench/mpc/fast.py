@@ -59,6 +59,11 @@ DAQP_SETTINGS = {"primal_tol": 1e-10}
 #: DAQP exit flags (DAQP's ``DAQP_EXIT_*``) and what the fast path does with them.
 DAQP_OPTIMAL = (1, 2, 4)  # optimal, soft optimal, optimal inexact: certify
 DAQP_INFEASIBLE = -1  # DAQP proved the feasible set empty
+#: Largest bound, in units of the state's scale, that DAQP is given (see DaqpPath.solve).
+BOUND_CAP = 1e6
+#: Largest linear slack weight ρ/s, in units of the state's scale, that DAQP is given
+#: (see MMPCProblem._fast_plan).
+WEIGHT_CAP = 1e8
 DAQP_FLAGS = {
     1: "optimal",
     2: "soft optimal",
@@ -161,6 +166,7 @@ class DaqpPath:
         # free row, and the KKT check measures its violation like any other row's.
         zero = np.concatenate([np.zeros(nz, dtype=bool), ~data.A.any(axis=1)])
         self.zero_rows = np.flatnonzero(zero)
+        self.capped = False  # whether the last solve capped a bound (see solve)
         self.sense[self.zero_rows] = 0
 
     def solve(self, f, bl, bu):
@@ -178,6 +184,20 @@ class DaqpPath:
         if self.zero_rows.size:  # DAQP gets them free; the check gets the true bounds
             lo, hi = lo.copy(), hi.copy()
             lo[self.zero_rows], hi[self.zero_rows] = -np.inf, np.inf
+        # A bound far beyond the state's reach (the input bound 9 in units of a state of
+        # 1e-11) is given to DAQP capped at ±BOUND_CAP, where its arithmetic stays
+        # accurate; the check gets the true bounds, so a plan that leans on a capped
+        # bound fails its complementarity and the certified solve decides. An
+        # "infeasible" of a capped problem proves nothing (see `capped`).
+        far = (np.abs(lo) > BOUND_CAP) & np.isfinite(lo) | (np.abs(hi) > BOUND_CAP) & np.isfinite(
+            hi
+        )
+        far &= lo != hi
+        self.capped = bool(far.any())
+        if self.capped:
+            lo, hi = lo.copy(), hi.copy()
+            lo[far] = np.clip(lo[far], -BOUND_CAP, BOUND_CAP)
+            hi[far] = np.clip(hi[far], -BOUND_CAP, BOUND_CAP)
         if self.model is None:
             self.model = daqp.Model()
             self.model.settings = self.settings

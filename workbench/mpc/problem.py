@@ -48,7 +48,7 @@ from workbench.modal.galerkin import ModalModel
 from workbench.mpc import checks
 from workbench.mpc.condensed import condensed_problem, path_data
 from workbench.mpc.condensing import CondensedQP, condensed_bytes
-from workbench.mpc.fast import DAQP_INFEASIBLE, DAQP_OPTIMAL, DaqpPath, certify
+from workbench.mpc.fast import DAQP_INFEASIBLE, DAQP_OPTIMAL, WEIGHT_CAP, DaqpPath, certify
 from workbench.mpc.solution import LazyStates, MMPCSolution, all_finite
 from workbench.mpc.sparse import sparse_mmpc, terminal_weights
 
@@ -429,14 +429,26 @@ class MMPCProblem:
         f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds(), s)
         if not finite:
             return _Result(cp.SOLVER_ERROR, note=_OVERFLOW)
+        N = self.horizon
+        # The slack's linear weight ρ is ρ/s in units of s: at a state of 1e-11 it is 1e16,
+        # beyond DAQP's arithmetic. It is capped at WEIGHT_CAP; a certified plan of the
+        # capped QP whose slack is zero is also optimal for ρ (any weight above the point
+        # constraint's multiplier gives the same plan: the penalty is exact), so such a
+        # plan is kept only with a zero slack.
+        heavy = data.soft and bool((f[N:] > WEIGHT_CAP).any())
+        if heavy:
+            f = f.copy()
+            f[N:] = np.minimum(f[N:], WEIGHT_CAP)
         if entry.get("daqp") is None:
             entry["daqp"] = DaqpPath(data, self.solver_opts if self.solver == "DAQP" else None)
         z, lam, flag, solver_time, lo, hi = entry["daqp"].solve(f, bl, bu)
-        if flag == DAQP_INFEASIBLE:
+        if flag == DAQP_INFEASIBLE and not (entry["daqp"].capped or heavy):
             return _Result(cp.INFEASIBLE, solver_time=solver_time)
+        if flag == DAQP_INFEASIBLE:  # the capped problem only: the certified solve decides
+            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="DAQP exit -1, capped")
         if flag not in DAQP_OPTIMAL:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
-        nz, N = data.nz, self.horizon
+        nz = data.nz
         Hz, Az, Tc = data.products(z)  # a non-finite number fails the check
         rows = np.concatenate([z, Az])
         ATlam = data.transposed_product(lam[nz:])
@@ -449,6 +461,8 @@ class MMPCProblem:
         scaled_cost = cost / (s * s)
         if not certify(data.H, f, data.A, lo, hi, z, lam, scaled_cost, Hz, rows, ATlam).ok:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="KKT check failed")
+        if heavy and slack.any():
+            return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="capped ρ, slack > 0")
         # x = [Φ Γ](x0, c) from the kept state map: |x_k| <= state_gain max(|x0|, |c|)
         # and |S x_k| <= ‖S‖_1 max|x_k|, so far from overflow the states are finite and
         # are computed only if asked for (step by step, without the map: computed now)
