@@ -42,6 +42,8 @@ PAGE_TIMEOUT = 120_000  # ms, to load a page and typeset its equations on a busy
 
 #: Mimetypes nbconvert prefers to an image (``HTMLExporter``'s display priority): an
 #: output carrying one of these shows it instead of its ``image/png``.
+#: What nbconvert shows instead of a ``text/latex`` output (its display priority).
+_BEFORE_LATEX = ("application/javascript", "text/html", "text/markdown", "image/svg+xml")
 _BEFORE_IMAGES = (
     "application/javascript",
     "text/html",
@@ -177,7 +179,8 @@ def expected(nb) -> dict:
     ``images``: the images of the outputs as nbconvert shows them (an ``image/png``,
     unless a form it prefers is there; the ``<img>`` tags of a ``text/html``), a panel's
     among them (its widget view gives way to its static form); ``panels``: the widget
-    panels that show an image; ``math``: TeX expressions in the markdown cells.
+    panels that show an image; ``math``: TeX expressions in the markdown cells and in the
+    ``text/latex`` outputs (``wb.show`` of a problem) that nbconvert shows as they are.
     """
     images = panels = 0
     for cell in nb.cells:
@@ -193,4 +196,9 @@ def expected(nb) -> dict:
             images += shown
             panels += WIDGET_VIEW in data and shown > 0
     math = sum(_math_count(c.source) for c in nb.cells if c.cell_type == "markdown")
+    for cell in nb.cells:
+        for out in cell.get("outputs", []):
+            data = out.get("data", {})
+            if "text/latex" in data and not any(k in data for k in _BEFORE_LATEX):
+                math += _math_count("".join(data["text/latex"]))
     return {"images": images, "panels": panels, "math": math}

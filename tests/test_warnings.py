@@ -29,6 +29,7 @@ def _notebook(path: Path) -> Path:
         cells=[
             nbformat.v4.new_markdown_cell("# A page\n\n## The state over time"),
             nbformat.v4.new_code_cell(
+                "%matplotlib inline\n"
                 "import warnings\n"
                 "import matplotlib.pyplot as plt\n"
                 "from IPython.display import display\n"
