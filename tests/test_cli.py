@@ -17,7 +17,9 @@ from pathlib import Path
 import pytest
 
 import workbench as wb
-from workbench.cli.main import build_parser, main, normalize_argv, scenario_from_args
+from workbench.cli.main import main
+from workbench.cli.parser import build_parser, normalize_argv
+from workbench.cli.preflight import scenario_from_args
 from workbench.core.outputs import RunFolder
 from workbench.scenario.definition import Scenario
 

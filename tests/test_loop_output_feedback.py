@@ -15,7 +15,7 @@ import workbench as wb
 from workbench.loop.output_feedback import DisturbedModalPlant, innovations, spillover_study
 from workbench.policy.switching import Study
 from workbench.reference.mpc import batch_lq_gain
-from workbench.scenario.definition import load_scenario
+from workbench.scenario.toml import load_scenario
 
 SENSORS = (0.2, 0.45, 0.8)
 
@@ -152,7 +152,8 @@ def test_scenario_refuses_bad_output_feedback_fields(field, value):
 
 
 def test_scenario_fields_round_trip_through_toml_and_the_cli(tmp_path):
-    from workbench.cli.main import build_parser, scenario_from_args
+    from workbench.cli.parser import build_parser
+    from workbench.cli.preflight import scenario_from_args
 
     sc = _scenario(noise_seed=5, backoff=2.0, initial_estimate="exact")
     assert load_scenario(sc.save(tmp_path / "of.toml")) == sc

@@ -219,7 +219,7 @@ def test_a_run_that_never_moves_is_the_fixed_run():
 
 
 def test_help_says_where_each_default_comes_from():
-    from workbench.cli.main import build_parser
+    from workbench.cli.parser import build_parser
     from workbench.scenario.help import FIELD_HELP
 
     for name, text in FIELD_HELP.items():

@@ -10,8 +10,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import workbench as wb
-import workbench.scenario.definition as scenario
-from workbench.scenario.definition import Scenario, load_scenario, scenario_from_dict
+import workbench.scenario.ranges as ranges
+from workbench.scenario.definition import Scenario
+from workbench.scenario.toml import MAX_SCENARIO_BYTES, load_scenario, scenario_from_dict
 
 
 def test_paper_numbers():
@@ -114,9 +115,9 @@ def test_every_field_has_command_line_help():
 # -- the documented ranges and the products that feed the solvers (issue 21) -----------
 
 
-@pytest.mark.parametrize("name", sorted(scenario.FIELD_LIMITS))
+@pytest.mark.parametrize("name", sorted(ranges.FIELD_LIMITS))
 def test_every_real_field_above_its_documented_limit_is_refused_naming_it(name):
-    limit = scenario.FIELD_LIMITS[name]
+    limit = ranges.FIELD_LIMITS[name]
     value = limit * (1 + 1e-9)
     paper = getattr(wb.paper_scenario(), name)
     change = (-value, paper[1]) if isinstance(paper, tuple) else value  # a pair stays ordered
@@ -148,13 +149,13 @@ def test_lengths_and_sample_times_below_their_minimum_are_refused(name, value):
 
 
 def test_positions_and_sensors_are_capped():
-    n = scenario.MAX_POSITIONS
+    n = ranges.MAX_POSITIONS
     ok = tuple((i + 1) / (n + 1) for i in range(n))
     assert len(Scenario(positions=ok, start_position=ok[0]).positions) == n
     more = tuple((i + 1) / (n + 2) for i in range(n + 1))
     with pytest.raises(ValueError, match=f"^positions must hold at most {n}"):
         Scenario(positions=more, start_position=more[0])
-    m = scenario.MAX_SENSORS
+    m = ranges.MAX_SENSORS
     with pytest.raises(ValueError, match=f"^sensors must hold at most {m}"):
         Scenario(sensors=tuple((i + 1) / (m + 2) for i in range(m + 1)))
     with pytest.raises(ValueError, match="^sensors must hold at most"):  # 10^5: no MemoryError
@@ -178,7 +179,7 @@ def test_the_products_of_the_paper_scenario_by_hand():
     assert products["Q"] == pytest.approx(100.0 * 2.0**2)  # S = max(|-1|, |2|, |1|)
     assert products["R"] == pytest.approx(0.01 * 9.0**2)
     assert products["eta"] == pytest.approx(math.exp(1.6631 * 0.016 * 50), rel=1e-12)
-    assert all(v <= scenario.MAX_PRODUCT for v in products.values())
+    assert all(v <= ranges.MAX_PRODUCT for v in products.values())
 
 
 @pytest.mark.parametrize(
@@ -199,6 +200,6 @@ def test_a_product_that_feeds_a_solver_above_the_limit_is_refused_naming_a_field
 def test_a_giant_scenario_file_is_refused_unread(tmp_path):
     path = tmp_path / "big.toml"
     with open(path, "wb") as fh:
-        fh.truncate(scenario.MAX_SCENARIO_BYTES + 1)
+        fh.truncate(MAX_SCENARIO_BYTES + 1)
     with pytest.raises(ValueError, match="bytes, more than"):
         wb.load_scenario(path)

@@ -1,7 +1,9 @@
 """The command line, ``python -m workbench reproduce|sweep``.
 
-* :mod:`~workbench.cli.main` — the parser, the checks before any file is written, and
-  ``reproduce``;
+* :mod:`~workbench.cli.main` — ``reproduce``, its exit codes and its signals;
+* :mod:`~workbench.cli.preflight` — the checks of ``reproduce`` before any file is
+  written;
+* :mod:`~workbench.cli.parser` — the parser, one option per scenario field;
 * :mod:`~workbench.cli.sweep` — the ``sweep`` command;
 * :mod:`~workbench.cli.startup` — what the process does before the heavy imports.
 

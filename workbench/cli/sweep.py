@@ -37,7 +37,8 @@ from workbench import __version__
 from workbench.core.outputs import DISK_ERRORS, atomic_write
 from workbench.core.parallel import MAX_JOBS_PER_CORE, max_jobs
 from workbench.policy.switching import POLICIES
-from workbench.scenario.definition import Scenario, load_scenario, paper_scenario
+from workbench.scenario.definition import Scenario, paper_scenario
+from workbench.scenario.toml import load_scenario
 from workbench.sweeps.runner import RowStore, check_grid, plan, require_sweep_stack, sweep
 
 _PROTOCOLS = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")

@@ -2,6 +2,8 @@
 
 * :mod:`~workbench.report.results` — :func:`run_study`, :class:`StudyResult`, the
   comparison and the summary files;
+* :mod:`~workbench.report.problems` — what went wrong in a closed loop
+  (:func:`run_problems`) and in every run of a summary (:func:`all_problems`);
 * :mod:`~workbench.report.figures` — Fig. 2, the energy figure, Figs. 3-5;
 * :mod:`~workbench.report.summary_text` — the summary's prose and Markdown;
 * :mod:`~workbench.report.output_feedback` — the output-feedback section of the summary.
@@ -27,15 +29,18 @@ from workbench.report.figures import (
     transfer_positions,
     write_dmoc_figures,
 )
-from workbench.report.results import (
+from workbench.report.problems import (
     GROWTH_FLOOR,
     GROWTH_TOLERANCE,
     GROWTH_WINDOW,
     STABILIZED_FRACTION,
     VIOLATION_TOLERANCE,
+    all_problems,
+    run_problems,
+)
+from workbench.report.results import (
     WEIGHT_SWEEP,
     StudyResult,
-    all_problems,
     assemble,
     binding_run,
     collect,
@@ -45,7 +50,6 @@ from workbench.report.results import (
     first_prediction,
     prepared,
     reference_scenarios,
-    run_problems,
     run_study,
     study_run,
     study_runs,

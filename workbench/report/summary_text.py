@@ -7,7 +7,7 @@ go stale when the scenario changes (``tests/test_report.py`` changes ``--n-modes
 ``--positions`` and checks that the text follows).
 
 The page opens with :func:`problems_paragraph`: every closed loop that went wrong
-(``results.run_problems``: not stabilized, a growing norm, non-optimal solves,
+(``problems.run_problems``: not stabilized, a growing norm, non-optimal solves,
 fallbacks, a violation beyond the slack), or the statement that none did; the header
 then names every scenario field that differs from the paper's (:func:`scenario_line`).
 A gap between a prediction and its closed loop is a percentage below a factor of
@@ -255,7 +255,7 @@ def _predictions(preds: list[dict], summary: dict) -> str:
 
 
 def _failed_runs(summary: dict) -> list[str]:
-    """The runs that did not stabilize, by name (see ``results.run_problems``)."""
+    """The runs that did not stabilize, by name (see ``problems.run_problems``)."""
     kinds = ("not_stabilized", "growing")
     return list(dict.fromkeys(p["run"] for p in summary.get("problems", []) if p["kind"] in kinds))
 

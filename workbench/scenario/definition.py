@@ -12,17 +12,15 @@ r"""Every number of the paper's simulation study (§III) in one frozen dataclass
 * a transfer-cost weight w in (30), because J_mmpc and J_dmoc have different units.
 
 Variants come from :func:`dataclasses.replace`, and a scenario round-trips through a
-TOML file (:meth:`Scenario.to_toml`, :func:`load_scenario`), so that an assignment can
-ship its own.
+TOML file (:meth:`Scenario.to_toml`, :func:`workbench.scenario.toml.load_scenario`), so
+that an assignment can ship its own. The range of every number is in
+:mod:`workbench.scenario.ranges`.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import difflib
 import json
 import math
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -35,7 +33,6 @@ from workbench.core.errors import ArgumentTypeError
 from workbench.core.outputs import atomic_write_text
 from workbench.dmoc.build import MAX_STEPS as MAX_DMOC_STEPS
 from workbench.loop.observer import DEFAULT_PROCESS_NOISE
-from workbench.modal.galerkin import check_project_budget
 from workbench.modal.pde import ReactionDiffusion
 from workbench.mpc.build import (
     DEFAULT_SLACK_QUADRATIC_WEIGHT,
@@ -43,7 +40,16 @@ from workbench.mpc.build import (
     FORMULATIONS,
     QP_SOLVERS,
 )
-from workbench.plant.plants import MAX_NODES
+from workbench.scenario.ranges import (
+    MAX_DECISION_INTERVAL,
+    MAX_HORIZON,
+    MAX_NOISE_SEED,
+    MAX_POSITIONS,
+    MAX_SENSORS,
+    check_plant_resolution,
+    check_products,
+    check_ranges,
+)
 
 INITIAL_PROFILES = ("sine", "cosine", "gaussian")
 INITIAL_ESTIMATES = ("zero", "exact")
@@ -51,55 +57,6 @@ PLANTS = ("finite_element", "modal")
 
 #: Default weight of the transfer cost in (30); see :attr:`Scenario.transfer_weight`.
 DEFAULT_TRANSFER_WEIGHT = 1e-5
-
-# -- the documented range of every numeric field (checked by Scenario.__post_init__) ----
-#: Most prespecified positions: a run is 2 m_a + 1 closed loops and m_a (m_a - 1) DMOC
-#: transfers, so 2000 positions would run for hours; 20 keeps a run within minutes.
-MAX_POSITIONS = 20
-#: Most sensors: the filter's covariances are (sensors x sensors); 10^5 sensors ran out
-#: of memory. 100 is far past the handful a bar needs.
-MAX_SENSORS = 100
-#: Longest MPC horizon N of a scenario (the condensed QP is N x N).
-MAX_HORIZON = 1000
-#: Most samples between two decisions (the longest run of the command line).
-MAX_DECISION_INTERVAL = 100_000
-#: Largest noise seed (NumPy's generators take any non-negative integer; 64 bits are plenty).
-MAX_NOISE_SEED = 2**63 - 1
-#: Largest magnitude of each real field, ``|value| <= limit`` (``inf`` stays allowed where
-#: the field says so: ``slack_weight``, ``du_max``). Bounds, weights and the arm's
-#: constants get 10^6, 10^6 times their paper values or more; the slack weights, whose
-#: defaults are 10^5 and 10^2, get 10^9.
-FIELD_LIMITS = {
-    "kappa": 1e6,
-    "eta": 1e6,
-    "length": 1e3,
-    "dt": 1e3,
-    "Q": 1e6,
-    "R": 1e6,
-    "u_bounds": 1e6,
-    "x_bounds": 1e6,
-    "slack_weight": 1e9,
-    "slack_quadratic_weight": 1e9,
-    "du_weight": 1e6,
-    "du_max": 1e6,
-    "initial_amplitude": 1e6,
-    "initial_wavenumber": 1e3,
-    "arm_mass": 1e6,
-    "arm_damping": 1e6,
-    "arm_stiffness": 1e6,
-    "transfer_weight": 1e6,
-    "measurement_noise": 1e6,
-    "process_noise": 1e6,
-    "backoff": 1e3,
-}
-#: Smallest value of the fields whose small values blow a product up: the modal
-#: eigenvalues grow as (π / length)², the arm's forces as 1 / (dmoc_steps dt)².
-FIELD_MINIMA = {"length": 1e-3, "dt": 1e-6}
-#: Largest value of each product of fields that feeds a solver
-#: (:meth:`Scenario.products`): its data stay finite, and far from overflow.
-MAX_PRODUCT = 1e15
-#: Largest scenario file :func:`load_scenario` reads (one line per field is ~2 KiB).
-MAX_SCENARIO_BYTES = 1 << 20
 
 
 # -- which fields feed which built object ------------------------------------------------
@@ -155,11 +112,14 @@ class Scenario:
     PDE's time unit, the arm in consistent mechanical units (mass, force·time/length,
     force/length).
 
-    Every numeric field has a documented range, checked on construction with an error
-    that names the field: :data:`FIELD_LIMITS` and :data:`FIELD_MINIMA` for the real
-    fields, :data:`MAX_POSITIONS` and :data:`MAX_SENSORS` for the lists, an upper bound
-    for each integer; and each product of fields that feeds a solver
-    (:meth:`products`) is at most :data:`MAX_PRODUCT`.
+    Every numeric field has a documented range (:mod:`workbench.scenario.ranges`),
+    checked on construction with an error that names the field:
+    :data:`~workbench.scenario.ranges.FIELD_LIMITS` and
+    :data:`~workbench.scenario.ranges.FIELD_MINIMA` for the real fields,
+    :data:`~workbench.scenario.ranges.MAX_POSITIONS` and
+    :data:`~workbench.scenario.ranges.MAX_SENSORS` for the lists, an upper bound for each
+    integer; and each product of fields that feeds a solver (:meth:`products`) is at most
+    :data:`~workbench.scenario.ranges.MAX_PRODUCT`.
 
     Attributes
     ----------
@@ -350,27 +310,10 @@ class Scenario:
         if not isinstance(self.mpc_solver, str) or self.mpc_solver.upper() not in QP_SOLVERS:
             raise ValueError(f"mpc_solver must be one of {QP_SOLVERS}, got {self.mpc_solver!r}")
         check.one_of("plant", self.plant, PLANTS)
-        self._check_plant_resolution()
+        check_plant_resolution(self)
         self._check_output_feedback()
-        self._check_ranges()
-        self._check_products()
-
-    def _check_ranges(self) -> None:
-        """Every real field within :data:`FIELD_LIMITS` and :data:`FIELD_MINIMA`."""
-        for name, limit in FIELD_LIMITS.items():
-            value = getattr(self, name)
-            for v in value if isinstance(value, tuple) else (value,):
-                if abs(v) > limit and not (math.isinf(v) and name in ("slack_weight", "du_max")):
-                    raise ValueError(
-                        f"{name} must be at most {limit:g} in magnitude (its documented "
-                        f"range: {field_range(name)}), got {v!r}"
-                    )
-        for name, low in FIELD_MINIMA.items():
-            if getattr(self, name) < low:
-                raise ValueError(
-                    f"{name} must be at least {low:g} (its documented range: "
-                    f"{field_range(name)}), got {getattr(self, name)!r}"
-                )
+        check_ranges(self)
+        check_products(self)
 
     def products(self) -> list[tuple[str, str, float]]:
         r"""The products of fields that feed the solvers: ``(field, what, value)``.
@@ -387,7 +330,8 @@ class Scenario:
         :math:`\sigma S^2` (the MPC's cost terms), :math:`e^{\lambda_0 h N}` (the growth
         of the slowest mode over the horizon, in the condensed predictions), :math:`F`
         (the DMOC constraints) and :math:`w F^2 T` (the weighted transfer cost in (30)).
-        :meth:`__post_init__` refuses a scenario where one exceeds :data:`MAX_PRODUCT`.
+        :meth:`__post_init__` refuses a scenario where one exceeds
+        :data:`~workbench.scenario.ranges.MAX_PRODUCT`.
         """
         state = max(abs(v) for v in (*self.x_bounds, self.initial_amplitude))
         u = max(abs(v) for v in self.u_bounds)
@@ -431,37 +375,6 @@ class Scenario:
         if math.isfinite(self.slack_weight):
             rows.append(("slack_weight", "slack_weight x S", self.slack_weight * state))
         return rows
-
-    def _check_products(self) -> None:
-        for name, what, value in self.products():
-            if not value <= MAX_PRODUCT:  # also NaN
-                raise ValueError(
-                    f"{name}: {what} is {value:.3g}, above {MAX_PRODUCT:g}, the limit of the "
-                    "products of fields that feed the solvers; choose smaller magnitudes"
-                )
-
-    def _check_plant_resolution(self) -> None:
-        try:
-            n = check.integer_at_least(
-                "plant_resolution", self.plant_resolution, 2 * self.n_modes + 1
-            )
-        except ValueError as err:  # the bound comes from n_modes: name both
-            if isinstance(err, TypeError):
-                raise
-            raise ValueError(
-                f"{err} (at least 2 n_modes + 1 for n_modes = {self.n_modes}: lower n_modes "
-                "or raise plant_resolution)"
-            ) from None
-        if self.plant == "finite_element" and n > MAX_NODES:
-            raise ValueError(
-                f"plant_resolution must be at most {MAX_NODES} nodes for the finite-element "
-                f"plant (its dense propagator of {n} x {n} is refused), got {n}"
-            )
-        if self.plant == "modal":
-            try:
-                check_project_budget(n)
-            except ValueError as err:
-                raise ValueError(f"plant_resolution: {err}") from None
 
     def _check_output_feedback(self) -> None:
         """The fields of output feedback (:mod:`workbench.loop.observer`)."""
@@ -548,131 +461,16 @@ def _toml_value(v) -> str:
     raise TypeError(f"cannot write {v!r} to TOML")
 
 
-def field_range(name: str) -> str:
-    """The documented range of a numeric field beyond its sign, as the help shows it."""
-    counts = {"positions": MAX_POSITIONS, "sensors": MAX_SENSORS}
-    parts = []
-    if name in counts:
-        parts.append(f"at most {counts[name]} entries")
-    if name in FIELD_LIMITS:
-        parts.append(f"|value| <= {FIELD_LIMITS[name]:g}")
-    if name in FIELD_MINIMA:
-        parts.append(f">= {FIELD_MINIMA[name]:g}")
-    integers = {
-        "horizon": (1, MAX_HORIZON),
-        "dmoc_steps": (2, MAX_DMOC_STEPS),
-        "decision_interval": (1, MAX_DECISION_INTERVAL),
-        "noise_seed": (0, MAX_NOISE_SEED),
-    }
-    if name in integers:
-        parts.append("{} to {}".format(*integers[name]))
-    return ", ".join(parts)
-
-
 def paper_scenario() -> Scenario:
     """The simulation study of §III, with the readings of ``docs/readings.md``."""
     return Scenario()
 
 
-def scenario_from_dict(data: dict) -> Scenario:
-    """Build a scenario from a mapping of field names to values, checking every key."""
-    known = {f.name: f for f in fields(Scenario)}
-    if not isinstance(data, dict):
-        raise ArgumentTypeError(
-            f"a scenario must be a mapping of fields, got {type(data).__name__}"
-        )
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise ValueError("; ".join(_unknown_field(name, known) for name in unknown))
-    values = {}
-    for name, raw in data.items():
-        default = getattr(Scenario, name, None)
-        values[name] = _coerce(name, raw, default)
-    return dataclasses.replace(paper_scenario(), **values)
-
-
-def _unknown_field(name, known) -> str:
-    """'unknown scenario field 'kapa' (did you mean 'kappa'?)', with the closest names."""
-    close = difflib.get_close_matches(str(name), known, n=3, cutoff=0.6)
-    if close:
-        return f"unknown scenario field {name!r} (did you mean {' or '.join(map(repr, close))}?)"
-    return f"unknown scenario field {name!r}; known fields: {', '.join(sorted(known))}"
-
-
-def _coerce(name: str, raw, default):
-    """Check a raw TOML value against the type of the field's default."""
-    if isinstance(default, bool) or isinstance(default, str):
-        ok = isinstance(raw, type(default))
-    elif isinstance(default, int):
-        ok = isinstance(raw, int) and not isinstance(raw, bool)
-    elif isinstance(default, float):
-        ok = isinstance(raw, int | float) and not isinstance(raw, bool)
-        raw = float(raw) if ok else raw
-    elif isinstance(default, tuple):
-        ok = isinstance(raw, list | tuple) and all(
-            isinstance(x, int | float) and not isinstance(x, bool) for x in raw
-        )
-        raw = tuple(float(x) for x in raw) if ok else raw
-    else:
-        ok = True
-    if not ok:
-        raise ValueError(
-            f"scenario field {name!r} must be like {default!r} "
-            f"({type(default).__name__}), got {raw!r}"
-        )
-    return raw
-
-
-def load_scenario(path: str | Path) -> Scenario:
-    """Read a scenario from a TOML file. Missing fields take the paper's values.
-
-    Raises
-    ------
-    ValueError
-        If the file does not exist, is not a file, is not valid TOML, has an unknown
-        field (with a "did you mean" suggestion), or a field has a wrong type or value;
-        the message names the field.
-    """
-    if isinstance(path, bool) or not isinstance(path, str | Path):
-        raise ArgumentTypeError(f"path must be a str or Path, got {type(path).__name__}")
-    path = Path(path)
-    if not str(path).strip():
-        raise ValueError("path of the scenario file must not be empty")
-    if not path.exists():
-        raise ValueError(f"scenario file {str(path)!r} does not exist")
-    if not path.is_file():
-        raise ValueError(f"scenario file {str(path)!r} is not a file (a directory?)")
-    if path.stat().st_size > MAX_SCENARIO_BYTES:
-        raise ValueError(
-            f"scenario file {str(path)!r} has {path.stat().st_size} bytes, more than the "
-            f"{MAX_SCENARIO_BYTES} a scenario may have"
-        )
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"{path}: not a valid TOML file: {err}") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path}: cannot read the scenario file: {err}") from None
-    try:
-        return scenario_from_dict(data)
-    except ValueError as err:
-        raise ValueError(f"{path}: {err}") from None
-
-
-# Keep the boundary names importable from here too, for the CLI's help text.
 __all__ = [
     "DEFAULT_TRANSFER_WEIGHT",
-    "FIELD_LIMITS",
-    "FIELD_MINIMA",
     "INITIAL_ESTIMATES",
     "INITIAL_PROFILES",
-    "MAX_POSITIONS",
-    "MAX_PRODUCT",
-    "MAX_SENSORS",
     "PLANTS",
     "Scenario",
-    "field_range",
-    "load_scenario",
     "paper_scenario",
-    "scenario_from_dict",
 ]
