@@ -48,17 +48,23 @@ def test_separation_of_the_unconstrained_linear_loop():
     """No bounds: the MPC is a linear law u = K x_hat. The closed loop of plant and filter,
     built from the workbench's own solve and update, has the eigenvalues of A + B K
     (the controller) together with those of (I - L C) A (the observer), where K comes from
-    the batch least-squares reference and L from a plain Riccati iteration."""
+    the batch least-squares reference and L from a plain Riccati iteration.
+
+    The solves are the KKT-certified fast path's, exact to rounding: the readable
+    default is exact only to Clarabel's tolerances (1e-8), which would blur the check."""
     pde = wb.ReactionDiffusion(kappa=0.15, eta=1.6631)
     model = wb.modal_model(pde, n_modes=6, dt=0.016)
     N, Q, R, q = 20, 100.0, 0.01, 0.1
-    mpc = wb.build_mmpc(model, N, Q, R, u_bounds=None, x_bounds=None, constraint_point=None)
+    mpc = wb.build_mmpc(
+        model, N, Q, R, u_bounds=None, x_bounds=None, constraint_point=None,
+        formulation="condensed", solver="DAQP",
+    )  # fmt: skip
     obs = wb.build_observer(model, SENSORS, 1e-3, 1e-2)
     n, A, B, C = 6, np.diag(model.A), model.B(q), obs.C
 
     def loop_step(z):  # z = (x(i), x_hat(i|i)) -> (x(i+1), x_hat(i+1|i+1))
         x, x_hat = z[:n], z[n:]
-        u = mpc.solve(x_hat, q).first_input
+        u = mpc.solve(x_hat, q, fast=True).first_input
         x_next = A @ x + B * u
         return np.concatenate([x_next, obs.update(x_hat, u, C @ x_next, q)])
 
@@ -72,7 +78,7 @@ def test_separation_of_the_unconstrained_linear_loop():
     )
     got = np.linalg.eigvals(M)
     rows, cols = linear_sum_assignment(np.abs(got[:, None] - expected[None, :]))
-    assert np.max(np.abs(got[rows] - expected[cols])) < 1e-8
+    assert np.max(np.abs(got[rows] - expected[cols])) < 1e-10
 
 
 def test_innovations_pass_a_chi2_consistency_test():
