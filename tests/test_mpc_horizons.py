@@ -123,6 +123,10 @@ def test_paper_problem_at_long_horizons(horizon):
     horizon=24, eta=1.1, u_low=-25.8169941317095, u_width=45.03176864911285,
     x_max=1.676049386223287, scale=1e-05, position=0.3233620990732315,
 )  # fmt: skip
+@example(  # a subnormal state: its cost s² underflowed, and the fast path divided by it
+    horizon=33, eta=0.12181314168708204, u_low=-3.0, u_width=59.711352425022646,
+    x_max=2.773557380169788, scale=2.225073858507e-311, position=0.08639956994720628,
+)  # fmt: skip
 @pytest.mark.filterwarnings("ignore::UserWarning")
 def test_hypothesis_every_path_right_or_says_so(
     horizon, eta, u_low, u_width, x_max, scale, position

@@ -64,6 +64,12 @@ BOUND_CAP = 1e6
 #: Largest linear slack weight ρ/s, in units of the state's scale, that DAQP is given
 #: (see MMPCProblem._fast_plan).
 WEIGHT_CAP = 1e8
+#: A slack DAQP returns at or below this fraction of the plan's size (at least 1), with
+#: the weight capped, is round-off on its bound 0 and is set to 0 before the check.
+SLACK_ROUNDOFF = 1e-12
+#: Smallest state scale the fast path solves at: below 2^-500 (3e-151) the cost, quadratic
+#: in the state, has no normal double left, so the certified solver answers.
+MIN_SCALE = 2.0**-500
 DAQP_FLAGS = {
     1: "optimal",
     2: "soft optimal",

@@ -48,7 +48,15 @@ from workbench.modal.galerkin import ModalModel
 from workbench.mpc import checks
 from workbench.mpc.condensed import condensed_problem, path_data
 from workbench.mpc.condensing import CondensedQP, condensed_bytes
-from workbench.mpc.fast import DAQP_INFEASIBLE, DAQP_OPTIMAL, WEIGHT_CAP, DaqpPath, certify
+from workbench.mpc.fast import (
+    DAQP_INFEASIBLE,
+    DAQP_OPTIMAL,
+    MIN_SCALE,
+    SLACK_ROUNDOFF,
+    WEIGHT_CAP,
+    DaqpPath,
+    certify,
+)
 from workbench.mpc.solution import LazyStates, MMPCSolution, all_finite
 from workbench.mpc.sparse import sparse_mmpc, terminal_weights
 
@@ -425,6 +433,8 @@ class MMPCProblem:
         entry = self._path(q, key)
         data = entry["data"]
         s = self._scale(x0, u_prev)
+        if s < MIN_SCALE:  # the cost, quadratic in the state, would be below 1e-300
+            return _Result(cp.SOLVER_ERROR, note="state below 2^-500: the cost underflows")
         # the QP in units of s: ẑ = z / s, f / s, bounds / s, const / s² (see mmpc_fast)
         f, bl, bu, const, finite = data.affine_vectors(x0, u_prev, self._bounds(), s)
         if not finite:
@@ -448,6 +458,12 @@ class MMPCProblem:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note="DAQP exit -1, capped")
         if flag not in DAQP_OPTIMAL:
             return _Result(cp.SOLVER_ERROR, solver_time=solver_time, note=f"DAQP exit {flag}")
+        if heavy:
+            # DAQP leaves a slack it never moved off zero at round-off (2.6e-26 against a
+            # plan of 20, seen in the paper's loop): such a slack is set to its bound 0
+            # here, and the check below decides whether the plan so set is optimal.
+            size = max(1.0, float(np.abs(z[:N]).max()))
+            z[N:][np.abs(z[N:]) <= SLACK_ROUNDOFF * size] = 0.0
         nz = data.nz
         Hz, Az, Tc = data.products(z)  # a non-finite number fails the check
         rows = np.concatenate([z, Az])
