@@ -5,7 +5,10 @@
   base class :class:`Plant`);
 * :mod:`~workbench.plant.plants` — :class:`FiniteElementPlant`, independent of the modal
   model, and :class:`ModalPlant`, the modal model itself as a plant;
-* :mod:`~workbench.plant.convergence` — the open-loop convergence study of the two.
+* :mod:`~workbench.plant.convergence` — the open-loop convergence study of the two;
+* :mod:`~workbench.plant.plate` — the heated plate's plant (issue 25): Q1 finite elements
+  assembled from the bar's P1 matrices by Kronecker products, exact in time
+  (:class:`PlateFiniteElementPlant`), and its record of a run (:class:`PlateRun`).
 
 It imports :mod:`workbench.modal` and :mod:`workbench.core`.
 """
@@ -19,6 +22,7 @@ from workbench.plant.plants import (
     FiniteElementPlant,
     ModalPlant,
 )
+from workbench.plant.plate import PlateFiniteElementPlant, PlateRun
 
 __all__ = [
     "INTEGRATORS",
@@ -29,6 +33,8 @@ __all__ = [
     "ModalPlant",
     "Plant",
     "PlantRun",
+    "PlateFiniteElementPlant",
+    "PlateRun",
     "open_loop_study",
     "sweep_inputs",
 ]
