@@ -1,10 +1,11 @@
 r"""The plate's high-fidelity plant: bilinear (Q1) finite elements, exact in time.
 
-On a structured grid of :math:`n_1 \times n_2` nodes of the :class:`~workbench.modal.
-rectangle.Rectangle` :math:`[0, L_1] \times [0, L_2]`, the Q1 basis functions are
-products of the bar's hat functions, :math:`\psi_{ab}(\zeta) = \psi^{(1)}_a(\zeta_1)
-\psi^{(2)}_b(\zeta_2)`. Their mass and stiffness matrices are therefore Kronecker
-products of the 1-D P1 matrices of :func:`~workbench.plant.fem.p1_matrices`,
+On a structured grid of :math:`n_1 \times n_2` nodes of the plate
+:math:`[0, L_1] \times [0, L_2]` (a :class:`~workbench.modal.rectangle.Rectangle`), the
+Q1 basis functions are products of the bar's hat functions,
+:math:`\psi_{ab}(\zeta) = \psi^{(1)}_a(\zeta_1)\,\psi^{(2)}_b(\zeta_2)`. Their mass and
+stiffness matrices are therefore Kronecker products of the 1-D P1 matrices of
+:func:`~workbench.plant.fem.p1_matrices`,
 
 .. math::
 
@@ -290,6 +291,9 @@ class PlateFiniteElementPlant:
                 f"positions must be one point (2,) or have shape ({u.size}, 2), got {q.shape}"
             )
         q = np.broadcast_to(q, (u.size, 2))
+        check.within_budget(
+            "u", 16.0 * (u.size + 1) * self.dim, f"{u.size + 1} states of {self.dim} nodes"
+        )
         x0 = self.initial_state(f)
         Y = np.empty((u.size + 1, *self._decay.shape))
         Y[0] = self._to_modal(self._grid(x0))
