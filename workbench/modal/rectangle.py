@@ -180,7 +180,10 @@ class Rectangle:
                 \left(j^2 + r\,k^2\right), \qquad r = (L_1/L_2)^2,
 
         the same key as :meth:`mode_indices`, so that the eigenvalues of a tie on a
-        square are equal to the last bit.
+        square are equal to the last bit. Where a tie is one only within
+        :data:`TIE_TOLERANCE` (a ratio not representable in binary, :math:`L_2 = 1/3`),
+        its eigenvalues may differ in the last bits and then follow the tie's
+        lexicographic order rather than their rounding.
         """
         kappa = check.positive("kappa", kappa)
         eta = check.finite("eta", eta)
