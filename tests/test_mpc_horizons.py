@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, example, given, settings
+from hypothesis import HealthCheck, Phase, assume, example, given, settings
 from hypothesis import strategies as st
 
 import workbench as wb
@@ -135,6 +135,11 @@ def test_hypothesis_every_path_right_or_says_so(
     x0 = scale * model.project(lambda z: np.cos(np.pi * z) + np.sin(np.pi * z))
     problems = mpcs(model, horizon, (u_low, u_low + u_width), (-x_max, x_max))
     truth, sols = solve_all(problems, x0, position)
+    # Below about 1e-12 Clarabel's tight solve of the unscaled problem may itself fail
+    # (solver_error) where the certified fast path answers: this truth cannot judge there,
+    # and such a draw is skipped. Tiny states are the subject of tests/test_mpc_scale.py,
+    # whose truth is the problem scaled to size 1.
+    assume(truth.ok or truth.status == "infeasible")
     for name, sol in sols.items():
         assert_right_or_says_so(truth, sol, name)
     fast = sols["fast"]

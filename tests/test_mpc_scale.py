@@ -211,13 +211,21 @@ PHASES = (Phase.explicit, Phase.reuse, Phase.generate)
 )
 @given(case=cases)
 def test_every_path_is_right_at_every_scale(case):
+    truth = check_every_path(case)
+    assume(truth is not None)  # a truth that is itself unsure: skip
+    event(f"truth {truth}, horizon {case['horizon']}, scale 1e{round(case['exponent'])}")
+
+
+def check_every_path(case) -> str | None:
+    """Check every path on ``case`` against the truth; the truth's status, or None (and
+    nothing checked) where the truth itself is unsure."""
     s = 10.0 ** case["exponent"]
     x0, q = state_and_positions(case)
     u_prev = case["u_prev"]
     ref = solve_alone(configured(case, "truth", 1.0), x0, q, u_prev)
-    assume(ref.ok or ref.status == "infeasible")  # a truth that is itself unsure: skip
+    if not (ref.ok or ref.status == "infeasible"):
+        return None
     truth_cost = s * s * ref.cost if ref.ok else None
-    event(f"truth {ref.status}, horizon {case['horizon']}, scale 1e{round(case['exponent'])}")
     for path in PATHS:
         if path == "condensed" and case["horizon"] > CONDENSED_CVXPY_HORIZON:
             continue
@@ -227,6 +235,7 @@ def test_every_path_is_right_at_every_scale(case):
         else:
             sol = mpc.solve(s * x0, q, s * u_prev, fast=path == "fast")
         assert_right(path, mpc, sol, truth_cost, s * x0, q, s * u_prev, s)
+    return ref.status
 
 
 @settings(max_examples=8, deadline=None, derandomize=True, phases=PHASES)
@@ -292,3 +301,15 @@ def test_states_far_below_the_bounds_keep_the_homogeneous_optimum(exponent):
         assert sol.ok, (name, sol.status)
         assert abs(sol.cost - s * s * ref.cost) <= 1e-9 * s * s * ref.cost, name
         assert np.allclose(sol.u, s * ref.u, rtol=1e-6, atol=1e-6 * s * np.abs(ref.u).max())
+
+
+@pytest.mark.parametrize(
+    ("seed", "exponent"), [(11, -20.0), (12, -45.0), (13, -80.0), (14, -120.0), (15, -149.0)]
+)
+def test_every_path_is_right_far_below_the_drawn_scales(seed, exponent):
+    """The drawn scales stop at 1e-8; the closed loop's states go on falling. Down to the
+    fast path's smallest scale (2^-500, 3e-151) every path is right or says so, against
+    the same truth: the problem scaled to size 1."""
+    case = case_of(seed)
+    case["exponent"] = exponent
+    assert check_every_path(case) is not None  # these seeds' truths are sure
