@@ -44,6 +44,15 @@ approximate controllability that Remark 1 assumes, and the unreachable modes evo
 open loop. The paper's prespecified positions 0.1, 0.3, 0.7, 0.9 reach both unstable
 modes; 0.5 reaches only :math:`\phi_0`.
 
+On a domain (the plate of issue 25, ``ReactionDiffusion(..., domain=Rectangle(L1, L2))``)
+the same :class:`ModalModel` holds the same decoupled system with the domain's
+eigenpairs :math:`(\lambda_{jk}, \phi_{jk})` and input vectors
+:math:`B_{jk}(q) = (\phi_{jk}, b_q)`, :math:`q \in \mathbb{R}^2`: only the eigenpairs,
+the positions' checks, the footprints and the projection are the domain's
+(:class:`~workbench.modal.pde.Domain`); the discretization, :meth:`ModalModel.step` and
+:meth:`ModalModel.simulate` are the bar's code. A position is then a point of shape (2,)
+and a sequence of them has shape (T, 2).
+
 Units: :math:`\zeta, q, l` in length units, :math:`t, h` in time units, :math:`\kappa` in
 length²/time, :math:`\eta, \lambda_n` in 1/time. With the point actuator, :math:`u` is a
 source strength (state × length / time), since :math:`\delta` carries 1/length.
@@ -154,8 +163,10 @@ class ModalModel:
     actuator : {"point", "box", "bump"}
         Shape of the actuator footprint :math:`b_q(\zeta)`; ``"point"`` is the paper's
         :math:`\delta(\zeta - q)`.
-    actuator_width : float
-        Width of a ``"box"`` or ``"bump"`` footprint, in length units.
+    actuator_width : float or (float, float)
+        Width of a ``"box"`` or ``"bump"`` footprint, in length units. On the plate a
+        float is a square patch and a pair :math:`(w_1, w_2)` a rectangular one (each
+        in :math:`(0, L_i]`; ``(w, L_2)`` is a strip uniform in :math:`\zeta_2`).
     """
 
     pde: ReactionDiffusion
@@ -179,6 +190,9 @@ class ModalModel:
                 "lower dt or eta"
             )
         check.one_of("actuator", self.actuator, ACTUATOR_SHAPES)
+        if self.pde.domain is not None:
+            self._check_domain_width()
+            return
         check.real("actuator_width", self.actuator_width)
         if self.actuator == "point":
             if self.actuator_width != 0.0:
@@ -192,6 +206,22 @@ class ModalModel:
                     f"actuator_width must be > 0 for a {self.actuator!r} actuator, "
                     f"got {self.actuator_width!r}"
                 )
+
+    def _check_domain_width(self) -> None:
+        """The domain's check of the footprint; a pair of widths is kept as a tuple."""
+        w = self.actuator_width
+        pair = not isinstance(w, str | bytes) and np.ndim(w) == 1
+        try:
+            widths = self.pde.domain.check_width(self.actuator, w)
+        except ValueError as err:  # name the model's field, keep the domain's reason
+            raise type(err)(f"actuator_width: {err}") from None
+        if pair:
+            object.__setattr__(self, "actuator_width", tuple(float(v) for v in widths))
+
+    @cached_property
+    def _single_ndim(self) -> int:
+        """The number of dimensions of one position: 0 on the bar, 1 on a domain."""
+        return 0 if self.pde.domain is None else 1
 
     # -- continuous-time model ------------------------------------------------------
     @cached_property
@@ -219,7 +249,10 @@ class ModalModel:
         return slice(self.n_unstable, self.n_modes)
 
     def basis(self, z) -> np.ndarray:
-        r"""Eigenfunction values :math:`\phi_n(z)`, shape (len(z), n); ``z`` in [0, l]."""
+        r"""Eigenfunction values :math:`\phi_n(z)`, shape (len(z), n); ``z`` in [0, l].
+
+        On the plate ``z`` are points, (m, 2) (or one (2,)), and the result is (m, n).
+        """
         return self.pde.eigenfunctions(self.n_modes, z)
 
     def point_functional(self, zeta) -> np.ndarray:
@@ -227,11 +260,12 @@ class ModalModel:
         :math:`x(\zeta_c) = \int \delta(\zeta_c - \zeta) x\, d\zeta` in (5) and (15).
 
         Also serves a point sensor :math:`c_d = \delta(\zeta - \zeta_d)` of (12).
-        Shape (n,) for a scalar ``zeta``, (len(zeta), n) otherwise.
+        Shape (n,) for a scalar ``zeta`` (on the plate: one point (2,)),
+        (len(zeta), n) otherwise.
         """
         z = self.pde.check_position("zeta", zeta)
         S = self.basis(z)
-        return S[0] if z.ndim == 0 else S
+        return S[0] if z.ndim == self._single_ndim else S
 
     def input_vector(self, q) -> np.ndarray:
         r"""Modal input vector :math:`B_n(q) = (\phi_n, b_q)` for the actuator at ``q``.
@@ -252,7 +286,15 @@ class ModalModel:
         the point actuator under Neumann conditions :math:`B_1(l/2) = \phi_1(l/2) = 0`.
 
         Shape (n,) for a scalar ``q``, (len(q), n) otherwise.
+
+        On the plate ``q`` is a point (2,) (result (n,)) or points (m, 2) (result
+        (m, n)), and the footprints are the plate's
+        (:meth:`~workbench.modal.rectangle.Rectangle.input_vector`: products of these).
         """
+        if self.pde.domain is not None:
+            return self.pde.domain.input_vector(
+                self.n_modes, q, self.actuator, self.actuator_width
+            )
         q = self.pde.check_position("position", q)
         scalar = q.ndim == 0
         q = np.atleast_1d(q)
@@ -314,7 +356,8 @@ class ModalModel:
 
         Shape (n,) for a scalar ``q``; (n, len(q)) for a sequence, one column per step.
         A scalar's vector is kept (read-only) for the next call at the same position:
-        a closed loop asks for the same few positions at every step.
+        a closed loop asks for the same few positions at every step. On the plate: (n,)
+        for one point (2,), kept likewise, and (n, m) for points (m, 2).
         """
         if type(q) is float or type(q) is np.float64:
             cache = self._B_of_position
@@ -325,8 +368,23 @@ class ModalModel:
                     cache.pop(next(iter(cache)))  # the oldest
                 cache[q] = B
             return B
+        if self._single_ndim and np.shape(q) == (2,):
+            return self._point_B(q)
         Bq = self.input_vector(q)
         return (Bq * self.input_gain).T
+
+    def _point_B(self, q) -> np.ndarray:
+        """:meth:`B` of one point of a domain, kept as a scalar's is (see there)."""
+        p = self.pde.check_position("q", q)
+        key = (float(p[0]), float(p[1]))
+        cache = self._B_of_position
+        B = cache.get(key)
+        if B is None:
+            B = _frozen(self.input_vector(p) * self.input_gain)
+            if len(cache) >= _B_CACHE_SIZE:
+                cache.pop(next(iter(cache)))
+            cache[key] = B
+        return B
 
     @cached_property
     def _B_of_position(self) -> dict:
@@ -337,13 +395,15 @@ class ModalModel:
         r"""One exact ZOH step :math:`x^+ = \tilde{A} x + \tilde{B}(q)\,u` from ``x`` (n,).
 
         ``x`` must hold ``n_modes`` finite values, ``u`` be a finite number and ``q`` a
-        single position in :math:`[0, l]`.
+        single position in :math:`[0, l]` (on the plate: one point (2,) in the plate).
         """
         x = check.array("x", x, (self.n_modes,))
         u = check.finite("u", u)
         q = self.pde.check_position("q", q)
-        if q.ndim != 0:
+        if q.ndim != self._single_ndim:
             raise ValueError(f"q must be a single position, got shape {q.shape}")
+        if self._single_ndim:
+            return self.A * x + self._point_B(q) * u
         return self.A * x + self.B(float(q)) * u
 
     def simulate(self, x0: np.ndarray, u, positions) -> np.ndarray:
@@ -354,19 +414,28 @@ class ModalModel:
             x(i+1) = \tilde{A} x(i) + \tilde{B}(q_i)\, u_i, \qquad x(0) = x_0,
 
         ``positions[i]`` is the actuator position held during step i (a float holds it
-        fixed).
+        fixed). On the plate ``positions`` is one point (2,) (held fixed) or one point
+        per step, shape (len(u), 2).
         """
         u = np.atleast_1d(check.array("u", u, np.shape(u)))
         if u.ndim != 1:
             raise ValueError(f"u must be a 1-D sequence of finite inputs, got shape {u.shape}")
         x0 = check.array("x0", x0, (self.n_modes,))
         positions = self.pde.check_position("positions", positions)
-        if positions.ndim > 0 and positions.shape != u.shape:
+        if self._single_ndim:
+            if positions.ndim == 2 and positions.shape != (u.size, 2):
+                raise ValueError(
+                    f"positions must be one point (2,) or have shape ({u.size}, 2), "
+                    f"got {positions.shape}"
+                )
+            Bd = self.B(np.broadcast_to(positions, (u.size, 2))) * u
+        elif positions.ndim > 0 and positions.shape != u.shape:
             raise ValueError(
                 f"positions must be a float or have the shape of u {u.shape}, "
                 f"got {positions.shape}"
             )
-        Bd = self.B(np.broadcast_to(positions, u.shape)) * u
+        else:
+            Bd = self.B(np.broadcast_to(positions, u.shape)) * u
         X = np.empty((self.n_modes, u.size + 1))
         X[:, 0] = x0
         for i in range(u.size):
@@ -382,7 +451,12 @@ class ModalModel:
         ``max(128, n_modes)`` panels: exact for polynomials of degree 15 on each panel,
         and at most half a period of the highest :math:`\phi_n` per panel, so smooth
         profiles are projected to near machine precision for any number of modes.
+
+        On the plate ``f`` is a profile ``f(zeta_1, zeta_2)``, integrated by the tensor
+        product of the same rule (:meth:`~workbench.modal.rectangle.Rectangle.project`).
         """
+        if self.pde.domain is not None:
+            return self.pde.domain.project(self.n_modes, f)
         if not callable(f):
             raise ArgumentTypeError("f must be a callable profile f(z)")
         panels = check_project_budget(self.n_modes)
@@ -398,6 +472,7 @@ class ModalModel:
         r"""Profile values :math:`x(z) = \sum_n x_n \phi_n(z)`.
 
         ``x`` has shape (n,) or (n, T); the result has shape (len(z),) or (len(z), T).
+        On the plate ``z`` are points (m, 2) (or one (2,), then m = 1).
         """
         x = check.array("x", x, np.shape(x))
         if x.ndim not in (1, 2) or x.shape[0] != self.n_modes:

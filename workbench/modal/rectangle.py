@@ -41,15 +41,16 @@ Units as in :mod:`workbench.modal.galerkin`: lengths and positions in length uni
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
 from workbench.core import validate as check
 from workbench.core.errors import ArgumentTypeError
-from workbench.modal.galerkin import modal_model
+from workbench.modal.galerkin import check_project_budget, modal_model
 from workbench.modal.pde import BOUNDARIES, ReactionDiffusion
 
 #: Actuator footprints of :meth:`Rectangle.input_vector`.
@@ -110,6 +111,11 @@ class Rectangle:
         The condition on the pair of sides :math:`\zeta_1 \in \{0, L_1\}` (resp.
         :math:`\zeta_2 \in \{0, L_2\}`): zero flux, or :math:`x = 0`.
     """
+
+    #: Points of the plate have two coordinates (the :class:`~workbench.modal.pde.Domain`
+    #: protocol: a plate is the ``domain`` of a
+    #: :class:`~workbench.modal.pde.ReactionDiffusion`).
+    dimension: ClassVar[int] = 2
 
     length_1: float = 1.0
     length_2: float = 1.0
@@ -336,6 +342,60 @@ class Rectangle:
                 )
                 B = B * model.input_vector(p[:, axis - 1])[:, index - first]
         return B[0] if single else B
+
+    def check_width(self, actuator: str, width) -> tuple[float, float]:
+        r"""The footprint's widths :math:`(w_1, w_2)`, or a ValueError naming ``width``.
+
+        ``width`` is one float (a square patch) or a pair; it must be 0 for the point
+        actuator and in :math:`(0, L_i]` along each axis otherwise (an actuator wider
+        than the plate is refused, naming the side).
+        """
+        check.one_of("actuator", actuator, PLATE_ACTUATORS)
+        return self._check_width(actuator, width)
+
+    def project(self, n_modes: int, f: Callable) -> np.ndarray:
+        r"""Modal coordinates :math:`x_{jk} = \int f\,\phi_{jk}\,d\zeta` of a profile, (n,).
+
+        By the tensor product of the bar's composite Gauss–Legendre rule (8 points on each
+        of :math:`P_i` panels along axis :math:`i`), evaluated separably: with
+        :math:`F_{ab} = f(z^{(1)}_a, z^{(2)}_b)` and the bar's factors
+        :math:`\Phi^{(i)}_{an} = w^{(i)}_a \phi^{(i)}_n(z^{(i)}_a)`,
+
+        .. math::
+
+            x_{jk} = \big(\Phi^{(1)T} F\, \Phi^{(2)}\big)_{jk}.
+
+        :math:`P_i = \max(128, m_i)`, :math:`m_i` the number of 1-D factors along axis
+        :math:`i` (the bar's rule: at most half a period of the highest factor per
+        panel). ``f`` is called once as ``f(zeta_1, zeta_2)`` with ``zeta_1`` of shape
+        (p_1, 1) and ``zeta_2`` of shape (1, p_2), as
+        :meth:`~workbench.plant.plate.PlateFiniteElementPlant.initial_state` calls it, and
+        must return values broadcastable to (p_1, p_2) (a constant is fine).
+        """
+        if not callable(f):
+            raise ArgumentTypeError("f must be a callable profile f(zeta_1, zeta_2)")
+        jk = self.mode_indices(n_modes)
+        rules = []
+        for axis in (1, 2):
+            bar = self.axis(axis)
+            first = int(bar.boundary == "dirichlet")
+            m = int(jk[:, axis - 1].max()) - first + 1
+            panels = check_project_budget(m)
+            xi, wi = np.polynomial.legendre.leggauss(8)
+            edges = np.linspace(0.0, bar.length, panels + 1)
+            half, mid = 0.5 * np.diff(edges), 0.5 * (edges[:-1] + edges[1:])
+            z = (mid[:, None] + half[:, None] * xi[None, :]).ravel()
+            w = (half[:, None] * wi[None, :]).ravel()
+            rules.append((z, w[:, None] * bar.eigenfunctions(m, z), first))
+        (z1, W1, f1), (z2, W2, f2) = rules
+        check.within_budget(
+            "n_modes", 8.0 * z1.size * z2.size, f"a ({z1.size} x {z2.size}) tensor rule"
+        )
+        values = np.asarray(f(z1[:, None], z2[None, :]))
+        shape = (z1.size, z2.size)
+        F = check.array("f(zeta)", np.broadcast_to(values, shape), shape)
+        G = W1.T @ F @ W2
+        return G[jk[:, 0] - f1, jk[:, 1] - f2]
 
     def _check_width(self, actuator: str, width) -> tuple[float, float]:
         pair = np.shape(width) == (2,) and not isinstance(width, str | bytes)
