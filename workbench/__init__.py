@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 _EXPORTS = {
     "Arm": "dmoc", "DMOCProblem": "dmoc", "TransferSolution": "dmoc", "build_dmoc": "dmoc",
     "InfeasibleError": "core.errors", "SolveError": "core.errors",
-    "ModalModel": "modal", "ReactionDiffusion": "modal",
+    "ModalModel": "modal", "ReactionDiffusion": "modal", "Rectangle": "modal",
     "dynamics_constraints": "modal", "modal_model": "modal",
     "MMPCProblem": "mpc", "MMPCSolution": "mpc", "build_mmpc": "mpc",
     "Observer": "loop", "build_observer": "loop",
@@ -50,7 +50,13 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from workbench.core.show import show
     from workbench.dmoc import Arm, DMOCProblem, TransferSolution, build_dmoc
     from workbench.loop import Observer, build_observer
-    from workbench.modal import ModalModel, ReactionDiffusion, dynamics_constraints, modal_model
+    from workbench.modal import (
+        ModalModel,
+        ReactionDiffusion,
+        Rectangle,
+        dynamics_constraints,
+        modal_model,
+    )
     from workbench.mpc import MMPCProblem, MMPCSolution, build_mmpc
     from workbench.plant import FiniteElementPlant, ModalPlant, PlantRun
     from workbench.policy import simulate
@@ -69,6 +75,7 @@ __all__ = [
     "Observer",
     "PlantRun",
     "ReactionDiffusion",
+    "Rectangle",
     "Scenario",
     "SolveError",
     "TransferSolution",

@@ -1,6 +1,7 @@
 """The reaction-diffusion PDE and its modal model (§II-B and §II-C of the paper).
 
-* :mod:`~workbench.modal.pde` — the PDE (11)-(13) and its eigenpairs;
+* :mod:`~workbench.modal.pde` — the PDE (11)-(13) and its eigenpairs, on the bar or on
+  a :class:`Domain` such as the plate (``ReactionDiffusion(..., domain=Rectangle(...))``);
 * :mod:`~workbench.modal.galerkin` — the modal basis, the actuator's input vector and the
   exact discretization (17)-(21): :class:`ModalModel`, :func:`modal_model`;
 * :mod:`~workbench.modal.dynamics` — the readable modal dynamics constraints (29a)-(29b);
@@ -20,7 +21,7 @@ from workbench.modal.galerkin import (
     modal_model,
     zoh_factor,
 )
-from workbench.modal.pde import BOUNDARIES, ReactionDiffusion
+from workbench.modal.pde import BOUNDARIES, Domain, ReactionDiffusion
 from workbench.modal.rectangle import PLATE_ACTUATORS, TIE_TOLERANCE, NodalLine, Rectangle
 
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "MAX_EXPONENT",
     "PLATE_ACTUATORS",
     "TIE_TOLERANCE",
+    "Domain",
     "ModalModel",
     "NodalLine",
     "ReactionDiffusion",

@@ -103,7 +103,7 @@ def build_mmpc(
     R: float,
     u_bounds: tuple[float, float] | None,
     x_bounds: tuple[float, float] | None,
-    constraint_point: float | None,
+    constraint_point: float | tuple[float, float] | None,
     slack_weight: float = DEFAULT_SLACK_WEIGHT,
     slack_quadratic_weight: float = DEFAULT_SLACK_QUADRATIC_WEIGHT,
     du_weight: float = 0.0,
@@ -143,8 +143,10 @@ def build_mmpc(
     x_bounds : (float, float) or None
         Bounds :math:`(x^{min}, x^{max})` of the point value :math:`x(\zeta_c, t)`,
         (29d)–(29e); ``None`` for no point constraint.
-    constraint_point : float or None
-        :math:`\zeta_c` in :math:`[0, l]`. Required with ``x_bounds``.
+    constraint_point : float, (float, float) or None
+        :math:`\zeta_c` in :math:`[0, l]`; on the plate (a model whose PDE has a
+        ``domain``) a point :math:`(\zeta_{c,1}, \zeta_{c,2})` of the plate. Required
+        with ``x_bounds``.
     slack_weight : float
         Weight :math:`\rho > 0` of the linear part of the slack penalty;
         ``math.inf`` makes the point constraint hard (no slacks). The linear part makes the
@@ -204,7 +206,9 @@ def build_mmpc(
     R = check.positive("R", check.real_number("R", R))
     u_bounds = check.open_bounds("u_bounds", check.bounds("u_bounds", u_bounds))
     x_bounds = check.open_bounds("x_bounds", check.bounds("x_bounds", x_bounds))
-    if constraint_point is not None:
+    if constraint_point is not None and model.pde.domain is not None:
+        constraint_point = _check_point(model, constraint_point)
+    elif constraint_point is not None:
         constraint_point = check.real_number("constraint_point", constraint_point)
         constraint_point = float(model.pde.check_position("constraint_point", constraint_point))
     if x_bounds is not None and constraint_point is None:
@@ -249,6 +253,17 @@ def _check_model(model) -> ModalModel:
     if not isinstance(model, ModalModel):
         raise ValueError(f"model must be a ModalModel, got {type(model).__name__}")
     return model
+
+
+def _check_point(model: ModalModel, point) -> tuple[float, ...]:
+    """A constraint point of the model's domain, as a tuple of floats."""
+    p = model.pde.check_position("constraint_point", point)
+    d = model.pde.dimension
+    if p.shape != (d,):
+        raise ValueError(
+            f"constraint_point must be one point of shape ({d},), got shape {p.shape}"
+        )
+    return tuple(float(v) for v in p)
 
 
 def _check_solver(solver) -> str:

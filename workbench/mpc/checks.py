@@ -34,7 +34,11 @@ def state(mpc, x0) -> np.ndarray:
 
 
 def positions(mpc, positions) -> tuple[np.ndarray, bytes]:
-    """Positions as an (N,) array and its cache key; checked unless already cached."""
+    """Positions as an (N,) array and its cache key; checked unless already cached.
+
+    On the plate (a model whose PDE has a ``domain``): one point (2,), held over the
+    horizon, or one point per step, (N, 2); an (N, 2) array is the key's source.
+    """
     N = mpc.horizon
     if isinstance(positions, bool | np.bool_) or (
         isinstance(positions, np.ndarray) and positions.dtype == bool
@@ -44,12 +48,31 @@ def positions(mpc, positions) -> tuple[np.ndarray, bytes]:
         arr = np.asarray(positions, dtype=float)
     except (TypeError, ValueError):
         raise TypeError(f"positions must be real numbers, got {positions!r}") from None
+    if mpc.model.pde.domain is not None:
+        return _points(mpc, arr)
     if arr.ndim == 0:
         arr = np.full(N, float(arr))
     if arr.shape != (N,):
         raise ValueError(
             f"positions must be a float or have length horizon = {N}, got shape {arr.shape}"
         )
+    key = arr.tobytes()
+    if key not in mpc._paths:
+        arr = mpc.model.pde.check_position("positions", arr)
+    return arr, key
+
+
+def _points(mpc, arr: np.ndarray) -> tuple[np.ndarray, bytes]:
+    """:func:`positions` on a domain whose positions are points of shape (d,)."""
+    N, d = mpc.horizon, mpc.model.pde.dimension
+    if arr.shape == (d,):
+        arr = np.tile(arr, (N, 1))
+    if arr.shape != (N, d):
+        raise ValueError(
+            f"positions must be one point of shape ({d},) or one point per step of the "
+            f"horizon, shape ({N}, {d}), got shape {arr.shape}"
+        )
+    arr = np.ascontiguousarray(arr)
     key = arr.tobytes()
     if key not in mpc._paths:
         arr = mpc.model.pde.check_position("positions", arr)

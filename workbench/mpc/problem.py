@@ -98,14 +98,15 @@ class MMPCSettings:
 
     Units as in :func:`~workbench.mpc.build_mmpc`: ``u_bounds`` in the input's units,
     ``x_bounds`` in the state's, ``constraint_point`` in length units (None without the
-    point constraint), ``du_max`` in input units per sample (None: no rate limit).
+    point constraint; on the plate a tuple, a point of the plate), ``du_max`` in input
+    units per sample (None: no rate limit).
     """
 
     Q: float
     R: float
     u_bounds: tuple[float, float] | None
     x_bounds: tuple[float, float] | None
-    constraint_point: float | None
+    constraint_point: float | tuple[float, ...] | None
     slack_weight: float
     slack_quadratic_weight: float
     du_weight: float
@@ -154,7 +155,8 @@ class MMPCProblem:
         Current weights (change them with :meth:`update`).
     u_bounds, x_bounds : (float, float) or None
     du_max : float or None
-    constraint_point : float or None
+    constraint_point : float, tuple of float, or None
+        A point (2-tuple) on the plate.
     fallbacks : int
         How many solves so far were decided by the certified solve.
     """
@@ -234,7 +236,9 @@ class MMPCProblem:
             Measured modal state :math:`x(\iota)`.
         positions : float or array_like, shape (N,)
             Actuator position, or one position :math:`q_i` per step of the horizon (the
-            actuator may move inside the horizon). Each in :math:`[0, l]`.
+            actuator may move inside the horizon). Each in :math:`[0, l]`. On the plate
+            (a model whose PDE has a ``domain``): one point, shape (2,), or one point per
+            step, shape (N, 2), each in the plate.
         u_prev : float
             The input applied in the previous step, for :math:`\Delta u_0`. Default 0.
         fast : bool

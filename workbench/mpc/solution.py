@@ -54,8 +54,9 @@ class MMPCSolution:
         Wall-clock seconds of :meth:`MMPCProblem.solve` (parameter update, CVXPY, solver).
     solver_time : float
         Seconds the solver itself reported (NaN if it reported none).
-    positions : ndarray, shape (N,)
-        Actuator position held during each step of the horizon.
+    positions : ndarray, shape (N,) or (N, 2)
+        Actuator position held during each step of the horizon (on the plate, a point
+        per step).
     dt : float
         Sample time h of the model.
     u_bounds, x_bounds : tuple of float, or None
@@ -108,7 +109,7 @@ class MMPCSolution:
     @property
     def t(self) -> np.ndarray:
         """Prediction times :math:`i h`, :math:`i = 0 \\dots N`, shape (N + 1,)."""
-        return self.dt * np.arange(self.positions.size + 1)
+        return self.dt * np.arange(len(self.positions) + 1)
 
     @property
     def first_input(self) -> float:
