@@ -485,12 +485,14 @@ def modal_model(
     n_modes: int,
     dt: float,
     actuator: str = "point",
-    actuator_width: float = 0.0,
+    actuator_width: float | tuple[float, float] = 0.0,
 ) -> ModalModel:
     """Build the ``n_modes``-mode Galerkin model of ``pde`` with ZOH sample time ``dt``.
 
     See :class:`ModalModel`. ``actuator`` selects the footprint of the actuator:
     ``"point"`` (the paper's Dirac delta), ``"box"`` or ``"bump"`` of ``actuator_width``.
+    On the plate (``pde.domain`` a :class:`~workbench.modal.rectangle.Rectangle`) the
+    width may be a pair :math:`(w_1, w_2)`, and positions are points of the plate.
     """
     if not isinstance(pde, ReactionDiffusion):
         raise ArgumentTypeError(f"pde must be a ReactionDiffusion, got {type(pde).__name__}")
