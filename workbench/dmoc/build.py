@@ -69,6 +69,20 @@ Observed convergence (see ``tests/test_dmoc.py``)
     over every practical refinement. The positions of the :math:`\alpha = \tfrac12`
     solution converge with order 2 as well.
 
+A matrix arm: a gantry or a coupled arm (issue 25)
+    With d axes, :math:`q_k \in \mathbb{R}^d` and :math:`M, C, K` symmetric (d, d)
+    matrices (:class:`Arm`), :math:`L = \tfrac12 v^\top M v - \tfrac12 q^\top K q`,
+    :math:`\partial_v L_k = M v_k`, :math:`\partial_q L_k = -K q_{k+\alpha}`, and the
+    equations above hold as written, each a vector equation; the cost is
+    :math:`\sum_k h\,\tfrac12 \|u_{k+\alpha}\|^2`. The one-axis arm is the case d = 1,
+    and the code is the same (:func:`~workbench.dmoc.qp.dmoc_qp`). For a diagonal
+    gantry the QP separates: each axis is the one-axis transfer of that axis
+    (``tests/test_dmoc_gantry.py`` checks this to 1e-8, observed 4e-10; it checks a
+    coupled arm against the Gramian optimum of the 2d-state system, and a diagonal arm
+    in rotated coordinates against the rotated solution). Observed on a coupled damped
+    arm with moving ends (ωT = 1.7 and 4.1): order 2.00 for α = ½ over
+    :math:`N_d` 10…80; 1.00 for α = 0 and 1 over :math:`N_d` 160…640, as for one axis.
+
 The arm and its variational integrator
     :class:`Arm` lives in :mod:`workbench.dmoc.arm`; stepping the discrete equations (10)
     forward (:func:`integrate`, :func:`energy`) in :mod:`workbench.dmoc.integrator`, whose
@@ -94,8 +108,8 @@ import numpy as np
 from workbench.core import validate as check
 from workbench.core.errors import ArgumentTypeError
 from workbench.dmoc.arm import Arm
-from workbench.dmoc.problem import DMOCProblem
-from workbench.dmoc.qp import dmoc_qp
+from workbench.dmoc.problem import DMOCProblem, boundary_value
+from workbench.dmoc.qp import dmoc_qp, named, times
 from workbench.dmoc.scaling import scaled_arm, scaled_pair, transfer_scales
 
 #: Most steps of one DMOC transfer. Building and solving N = 5000 steps takes about 2 s
@@ -156,24 +170,29 @@ def build_dmoc(
     Parameters
     ----------
     arm : Arm
-    start, end : float
-        Positions :math:`q(0)` and :math:`q(T)`. Become parameters.
+        The float arm (one axis), or a matrix arm with d axes (a gantry).
+    start, end : float or array of shape (d,)
+        Positions :math:`q(0)` and :math:`q(T)`: numbers for the float arm, arrays of
+        shape (d,) for a matrix arm. Become parameters.
     steps : int
         Number of steps :math:`N_d`, from 2 to :data:`MAX_STEPS` (5000).
     dt : float
         Time step :math:`h` > 0. The transfer lasts :math:`T = N_d h`.
     alpha : float
         Quadrature point :math:`\alpha \in [0, 1]`; ½ is second-order accurate.
-    v_start, v_end : float
-        Velocities :math:`\dot q(0)`, :math:`\dot q(T)`. Become parameters.
+    v_start, v_end : float or array of shape (d,)
+        Velocities :math:`\dot q(0)`, :math:`\dot q(T)`; for a matrix arm an array of
+        shape (d,), or one number for every axis (the default 0 is rest). Become
+        parameters.
     force_bounds : None, float or (float, float)
         Bounds (10d) on the control :math:`u_{k+\alpha}`: a pair (low, high), or one
         number b ≥ 0 for (−b, b). One side of a pair may be infinite (that side is
-        free); None, not (−inf, inf), means no bound.
+        free); None, not (−inf, inf), means no bound. For a matrix arm the pair bounds
+        every component of every :math:`u_{k+\alpha}` (a box, the same on every axis).
     velocity_bounds : None, float or (float, float)
         Bounds on the discrete velocities :math:`v_k`: a pair (low, high), or one
         number :math:`v_{\max}` for :math:`|v_k| \le v_{\max}`; infinite sides as for
-        ``force_bounds``.
+        ``force_bounds``; for a matrix arm a box on every component, as there.
 
     Returns
     -------
@@ -187,6 +206,15 @@ def build_dmoc(
     >>> sol = tr.solve()
     >>> round(sol.cost / 1e6, 2)
     3.75
+
+    A gantry: two axes with their own mass, damping and stiffness (a 1-D array is a
+    diagonal), moved from (0.1, 0.2) to (0.3, 0.5) at rest. It is the two one-axis
+    transfers side by side:
+
+    >>> gantry = wb.Arm(mass=[1000.0, 500.0], damping=[0.01, 0.02], stiffness=[20.0, 0.0])
+    >>> sol = wb.build_dmoc(gantry, [0.1, 0.2], [0.3, 0.5], steps=25, dt=0.016).solve()
+    >>> sol.q.shape, round(sol.cost / 1e6, 2)
+    ((26, 2), 5.87)
     """
     if not isinstance(arm, Arm):
         raise ArgumentTypeError(f"arm must be an Arm, got {type(arm).__name__}")
@@ -194,12 +222,12 @@ def build_dmoc(
     N = check.integer_in_range("steps", steps, 2, MAX_STEPS)
     h = check.positive("dt", dt)
     values = {
-        name: check.finite(name, value)
+        name: boundary_value(arm, name, value)
         for name, value in (("start", start), ("end", end), ("v_start", v_start), ("v_end", v_end))
     }
     force_bounds = _pair("force_bounds", force_bounds)
     velocity_bounds = _pair("velocity_bounds", velocity_bounds)
-    M, C, K = float(arm.mass), float(arm.damping), float(arm.stiffness)
+    M, C, K = (x if arm.is_matrix else float(x) for x in (arm.mass, arm.damping, arm.stiffness))
     try:
         sc = transfer_scales(arm, *values.values(), duration=N * h)
         # The dimensionless solution is O(1) to O(N^2): keep a margin of 1e8 to overflow.
@@ -215,13 +243,17 @@ def build_dmoc(
             "T F^2); check their units"
         )
 
-    params = {name: cp.Parameter(name=name, value=value) for name, value in values.items()}
+    params = {
+        name: cp.Parameter(np.shape(value), name=name, value=value)
+        for name, value in values.items()
+    }
+    M, C, K = named(M, C, K)  # matrices: the constants M, C, K, shown by name
     problem, q, u, constraints, definitions = dmoc_qp(
         M, C, K, h, alpha, N,
         q_0=params["start"],
         q_T=params["end"],
-        p_0=M * params["v_start"],  # p(0) = M q̇(0)
-        p_T=M * params["v_end"],  # p(T) = M q̇(T)
+        p_0=times(M, params["v_start"]),  # p(0) = M q̇(0)
+        p_T=times(M, params["v_end"]),  # p(T) = M q̇(T)
         force_bounds=force_bounds,
         velocity_bounds=velocity_bounds,
     )  # fmt: skip
@@ -233,8 +265,8 @@ def build_dmoc(
         M_, C_, K_, h / T, alpha, N,
         q_0=params["start"] / D,
         q_T=params["end"] / D,
-        p_0=M_ * (T / D) * params["v_start"],
-        p_T=M_ * (T / D) * params["v_end"],
+        p_0=times(M_ * (T / D), params["v_start"]),
+        p_T=times(M_ * (T / D), params["v_end"]),
         force_bounds=scaled_pair(force_bounds, F),
         velocity_bounds=scaled_pair(velocity_bounds, D / T),
         suffix="_hat",

@@ -18,37 +18,59 @@ import numpy as np
 from workbench.core import validate as check
 from workbench.core.errors import InfeasibleError, SolveError
 from workbench.dmoc.arm import Arm
-from workbench.dmoc.qp import dmoc_qp
+from workbench.dmoc.qp import dmoc_qp, times
 from workbench.dmoc.scaling import Scales, scaled_arm
 
 #: Solver used for every DMOC problem.
 SOLVER = cp.CLARABEL
 
 
+def boundary_value(arm: Arm, name: str, value) -> float | np.ndarray:
+    """A checked boundary position or velocity of a transfer of ``arm``.
+
+    For the float arm a finite number; for a matrix arm with d axes a finite array of
+    shape (d,). A velocity (``v_start``, ``v_end``) of a matrix arm may be one number,
+    the same on every axis (the default 0 is rest); a position may not.
+    """
+    if not arm.is_matrix:
+        return check.finite(name, value)
+    return check.array(name, value, (arm.axes,), allow_scalar=name.startswith("v_"))
+
+
+def _text(x) -> str:
+    """A number as ``%g``, a vector as ``(a, b)``."""
+    x = np.asarray(x, dtype=float)
+    return f"{float(x):g}" if x.ndim == 0 else "(" + ", ".join(f"{v:g}" for v in x) + ")"
+
+
 @dataclass(frozen=True)
 class TransferSolution:
     r"""The optimal DMOC transfer.
+
+    For the float arm the arrays are one-dimensional; for a matrix arm with d axes
+    (:class:`~workbench.dmoc.arm.Arm`) ``q``, ``v`` and ``u`` have one row per node or
+    step and one column per axis, and ``v_start``, ``v_end`` are arrays of shape (d,).
 
     Attributes
     ----------
     t : ndarray, shape (steps + 1,)
         Node times :math:`t_k = k h`.
-    q : ndarray, shape (steps + 1,)
+    q : ndarray, shape (steps + 1,) or (steps + 1, d)
         Node positions :math:`q_k`.
-    v : ndarray, shape (steps,)
+    v : ndarray, shape (steps,) or (steps, d)
         Discrete velocities :math:`v_k = (q_{k+1} - q_k)/h`, the mean velocity over
         :math:`[t_k, t_{k+1}]`.
-    u : ndarray, shape (steps,)
+    u : ndarray, shape (steps,) or (steps, d)
         Controls :math:`u_{k+\alpha}`, acting at :math:`t_k + \alpha h`.
     cost : float
-        :math:`\sum_k h\, \tfrac12 u_{k+\alpha}^2`, in N²·s.
+        :math:`\sum_k h\, \tfrac12 \|u_{k+\alpha}\|^2`, in N²·s.
     status : str
         The CVXPY status (always ``"optimal"``; other outcomes raise).
     solve_time : float
         Wall time of the (re-)solve through CVXPY, in seconds.
     alpha : float
         The quadrature parameter :math:`\alpha` of the problem.
-    v_start, v_end : float
+    v_start, v_end : float or ndarray of shape (d,)
         The boundary velocities :math:`\dot q(0)`, :math:`\dot q(T)` that were imposed.
     """
 
@@ -60,8 +82,8 @@ class TransferSolution:
     status: str
     solve_time: float
     alpha: float = 0.5
-    v_start: float = 0.0
-    v_end: float = 0.0
+    v_start: float | np.ndarray = 0.0
+    v_end: float | np.ndarray = 0.0
 
     @property
     def dt(self) -> float:
@@ -87,9 +109,12 @@ class DMOCProblem:
         solves its nondimensional twin ``scaled_problem`` and writes the physical
         solution back into ``q`` and ``u``.
     q, u : cvxpy.Variable
-        Node positions :math:`q_0 \dots q_{N_d}` and controls :math:`u_{k+\alpha}`.
+        Node positions :math:`q_0 \dots q_{N_d}` and controls :math:`u_{k+\alpha}`:
+        shapes (N_d + 1,) and (N_d,) for the float arm, (N_d + 1, d) and (N_d, d) for a
+        matrix arm with d axes.
     start, end, v_start, v_end : cvxpy.Parameter
-        Boundary positions and velocities, shared by both problems.
+        Boundary positions and velocities, shared by both problems: scalars, or of
+        shape (d,) for a matrix arm.
     constraints : dict[str, list of cvxpy.Constraint]
         The constraints grouped by the paper's equation numbers: ``"boundary"``,
         ``"10a"``, ``"10b"``, ``"10c"``, ``"10d"`` (force bounds) and ``"velocity"``.
@@ -151,22 +176,30 @@ class DMOCProblem:
         """Node times, shape (steps + 1,)."""
         return self.dt * np.arange(self.steps + 1)
 
+    @property
+    def axes(self) -> int:
+        """The number d of the arm's axes (1 for the float arm)."""
+        return self.arm.axes
+
     def solve(
         self,
-        start: float | None = None,
-        end: float | None = None,
-        v_start: float | None = None,
-        v_end: float | None = None,
+        start: float | np.ndarray | None = None,
+        end: float | np.ndarray | None = None,
+        v_start: float | np.ndarray | None = None,
+        v_end: float | np.ndarray | None = None,
     ) -> TransferSolution:
         """Solve the transfer, optionally with new boundary values.
 
         Keyword values set the parameters before solving; the compiled problem is
-        re-used (DPP), so a re-solve costs about a millisecond.
+        re-used (DPP), so a re-solve costs about a millisecond. For a matrix arm with d
+        axes the positions are arrays of shape (d,), the velocities arrays of shape
+        (d,) or one number for every axis.
 
         Raises
         ------
         ValueError
-            If a given value is not a finite real number.
+            If a given value is not a finite real number (an array of finite numbers of
+            shape (d,) for a matrix arm).
         InfeasibleError
             If the force or velocity bounds leave no feasible transfer.
         SolveError
@@ -180,7 +213,7 @@ class DMOCProblem:
             ("v_end", v_end),
         ):
             if value is not None:
-                new[name] = check.finite(name, value)
+                new[name] = boundary_value(self.arm, name, value)
         for name, value in new.items():
             getattr(self, name).value = value
         t0 = time.perf_counter()
@@ -216,20 +249,24 @@ class DMOCProblem:
         return TransferSolution(
             t=self.t,
             q=q,
-            v=np.diff(q) / self.dt,
+            v=np.diff(q, axis=0) / self.dt,
             u=u,
             cost=float(self.dt * 0.5 * np.sum(u**2)),
             status=status,
             solve_time=elapsed,
             alpha=self.alpha,
-            v_start=float(self.v_start.value),
-            v_end=float(self.v_end.value),
+            v_start=self._boundary(self.v_start),
+            v_end=self._boundary(self.v_end),
         )
+
+    def _boundary(self, p: cp.Parameter) -> float | np.ndarray:
+        return np.array(p.value, dtype=float) if self.arm.is_matrix else float(p.value)
 
     def _describe(self) -> str:
         return (
-            f"{self.start.value:g} -> {self.end.value:g} (velocities {self.v_start.value:g}, "
-            f"{self.v_end.value:g}) in {self.steps} steps of {self.dt:g}"
+            f"{_text(self.start.value)} -> {_text(self.end.value)} (velocities "
+            f"{_text(self.v_start.value)}, {_text(self.v_end.value)}) in {self.steps} steps "
+            f"of {self.dt:g}"
         )
 
     def _unbounded_peak(self) -> float | None:
@@ -239,10 +276,10 @@ class DMOCProblem:
         M_, C_, K_ = scaled_arm(self.arm, sc)
         free = dmoc_qp(
             M_, C_, K_, self.dt / T, self.alpha, self.steps,
-            q_0=float(self.start.value) / D,
-            q_T=float(self.end.value) / D,
-            p_0=M_ * (T / D) * float(self.v_start.value),
-            p_T=M_ * (T / D) * float(self.v_end.value),
+            q_0=self._boundary(self.start) / D,
+            q_T=self._boundary(self.end) / D,
+            p_0=times(M_ * (T / D), self._boundary(self.v_start)),
+            p_T=times(M_ * (T / D), self._boundary(self.v_end)),
         )  # fmt: skip
         try:
             free.problem.solve(solver=SOLVER)
