@@ -47,6 +47,20 @@ The transfer functions and :func:`euler` take an ``arm``: any object with the
 attributes ``mass`` (kg), ``damping`` (N·s/m) and ``stiffness`` (N/m), in any consistent
 units. A :class:`workbench.Arm` will do; only those three numbers are read, so no DMOC
 code runs. :func:`state_space` takes the three numbers directly.
+
+An arm with d axes
+    The transfer functions also take an arm whose three attributes are (d, d) matrices
+    (a gantry or a coupled arm, :math:`M` invertible). The state is then
+    :math:`x = (q, \dot q) \in \mathbb{R}^{2d}`, the positions first, and
+
+    .. math::
+
+        A = \begin{pmatrix} 0 & I \\ -M^{-1}K & -M^{-1}C \end{pmatrix}, \qquad
+        B = \begin{pmatrix} 0 \\ M^{-1} \end{pmatrix},
+
+    with :math:`\int_0^T \tfrac12 \|u\|^2\,dt`; the formulas above hold as written.
+    Positions and velocities are then arrays of shape (d,). :func:`euler` is for one
+    axis only.
 """
 
 from __future__ import annotations
@@ -60,10 +74,20 @@ import scipy.linalg
 from workbench.core import validate as check
 
 
-def state_space(mass: float, damping: float, stiffness: float) -> tuple[np.ndarray, np.ndarray]:
-    """First-order matrices ``A`` (2, 2) and ``B`` (2, 1) of the arm in the state (q, q̇)."""
-    A = np.array([[0.0, 1.0], [-stiffness / mass, -damping / mass]])
-    B = np.array([[0.0], [1.0 / mass]])
+def state_space(mass, damping, stiffness) -> tuple[np.ndarray, np.ndarray]:
+    """First-order matrices ``A`` (2, 2) and ``B`` (2, 1) of the arm in the state (q, q̇).
+
+    With (d, d) matrices ``A`` is (2d, 2d) and ``B`` (2d, d), for the state (q, q̇).
+    """
+    if np.ndim(mass) == 0:
+        A = np.array([[0.0, 1.0], [-stiffness / mass, -damping / mass]])
+        B = np.array([[0.0], [1.0 / mass]])
+        return A, B
+    M, C, K = (np.asarray(x, dtype=float) for x in (mass, damping, stiffness))
+    d = M.shape[0]
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((d, d)), np.eye(d)], [-Minv @ K, -Minv @ C]])
+    B = np.vstack([np.zeros((d, d)), Minv])
     return A, B
 
 
@@ -94,8 +118,9 @@ class MinimumEnergyTransfer:
     ----------
     A, B : ndarray
         State-space matrices of the arm.
-    x0, xT : ndarray, shape (2,)
-        Initial and final states (position, velocity).
+    x0, xT : ndarray, shape (2,) or (2d,)
+        Initial and final states (position, velocity); for d axes the d positions,
+        then the d velocities.
     duration : float
         Transfer time T.
     """
@@ -122,18 +147,20 @@ class MinimumEnergyTransfer:
         return 0.5 * float(self.d @ self.multiplier)
 
     def costate(self, t) -> np.ndarray:
-        r"""The costate :math:`\mu(t) = e^{A^\top(T-t)} W_T^{-1} d`, shape (len(t), 2)."""
+        r"""The costate :math:`\mu(t) = e^{A^\top(T-t)} W_T^{-1} d`, shape (len(t), 2d)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         return scipy.linalg.expm(self.A.T * (self.duration - t)[:, None, None]) @ self.multiplier
 
     def control(self, t) -> np.ndarray:
-        r"""The optimal control :math:`u^\star(t) = B^\top \mu(t)`, shape (len(t),)."""
-        return self.costate(t) @ self.B[:, 0]
+        r"""The optimal control :math:`u^\star(t) = B^\top \mu(t)`, shape (len(t),)
+        for one axis, (len(t), d) for d axes."""
+        u = self.costate(t) @ self.B
+        return u[:, 0] if self.B.shape[1] == 1 else u
 
     def state(self, t) -> np.ndarray:
-        r"""The optimal state :math:`x^\star(t) = e^{At}x_0 + W_t\,\mu(t)`, shape (len(t), 2).
+        r"""The optimal state :math:`x^\star(t) = e^{At}x_0 + W_t\,\mu(t)`, shape (len(t), 2d).
 
-        The columns are q and q̇.
+        The columns are q and q̇ (for d axes: the d positions, then the d velocities).
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         free = scipy.linalg.expm(self.A * t[:, None, None]) @ self.x0
@@ -141,14 +168,23 @@ class MinimumEnergyTransfer:
         return free + forced
 
 
-def _coefficients(arm) -> tuple[float, float, float]:
-    """(M, C, K) of any object with ``mass``, ``damping`` and ``stiffness`` attributes."""
+def _coefficients(arm) -> tuple:
+    """(M, C, K) of any object with ``mass``, ``damping`` and ``stiffness`` attributes:
+    numbers, or (d, d) arrays when the mass is a matrix."""
     try:
         values = arm.mass, arm.damping, arm.stiffness
     except AttributeError:
         raise ValueError(
             f"arm must have mass, damping and stiffness attributes, got {arm!r}"
         ) from None
+    if np.ndim(values[0]) > 0:
+        M, C, K = (
+            check.array(f"arm.{n}", v, np.shape(values[0]))
+            for n, v in zip(("mass", "damping", "stiffness"), values, strict=True)
+        )
+        if M.ndim != 2 or M.shape[0] != M.shape[1] or np.linalg.matrix_rank(M) < M.shape[0]:
+            raise ValueError(f"arm.mass must be an invertible (d, d) matrix, got {M!r}")
+        return M, C, K
     M, C, K = (
         check.finite(f"arm.{n}", v)
         for n, v in zip(("mass", "damping", "stiffness"), values, strict=True)
@@ -164,11 +200,18 @@ def min_energy_transfer(
     """The continuous minimum-energy transfer from (q0, v0) to (qT, vT) in ``duration``.
 
     ``arm`` is any object with ``mass``, ``damping`` and ``stiffness`` attributes, e.g. a
-    :class:`workbench.Arm` (only those three numbers are read).
+    :class:`workbench.Arm` (only those three numbers are read). For an arm with (d, d)
+    matrices the positions and velocities are arrays of shape (d,).
     """
-    A, B = state_space(*_coefficients(arm))
-    x0 = np.array([check.finite("q0", q0), check.finite("v0", v0)])
-    xT = np.array([check.finite("qT", qT), check.finite("vT", vT)])
+    M, C, K = _coefficients(arm)
+    A, B = state_space(M, C, K)
+    if np.ndim(M) == 0:
+        x0 = np.array([check.finite("q0", q0), check.finite("v0", v0)])
+        xT = np.array([check.finite("qT", qT), check.finite("vT", vT)])
+    else:
+        d = (M.shape[0],)
+        x0 = np.concatenate([check.array("q0", q0, d), check.array("v0", v0, d)])
+        xT = np.concatenate([check.array("qT", qT, d), check.array("vT", vT, d)])
     return MinimumEnergyTransfer(A, B, x0, xT, check.positive("duration", duration))
 
 
