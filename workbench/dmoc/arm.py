@@ -48,23 +48,28 @@ def _short(value) -> str:
 
 def _is_matrix_input(value) -> bool:
     """A list, tuple or array of one or more dimensions: the matrix form of a field."""
-    return isinstance(value, list | tuple | np.ndarray) and np.ndim(value) >= 1
+    return isinstance(value, list | tuple) or (isinstance(value, np.ndarray) and value.ndim >= 1)
 
 
 def _matrix(name: str, value, size: int | None) -> np.ndarray:
-    """``value`` as a finite symmetric float (d, d) array; a 1-D array is its diagonal."""
-    arr = np.asarray(value)
-    if arr.dtype == object or arr.dtype.kind not in "iuf":
+    """``value`` as a finite symmetric float (d, d) array."""
+    try:
+        arr = np.asarray(value)
+    except ValueError:  # a ragged list
+        arr = None
+    if arr is None or arr.dtype == object or arr.dtype.kind not in "iuf":
         raise ArgumentTypeError(
             f"{name} must be a real number or a real (d, d) matrix, got {_short(value)}"
         )
     arr = arr.astype(float)
     if arr.ndim == 1:
-        arr = np.diag(arr)  # the diagonal of a gantry's matrix
+        raise ValueError(
+            f"{name} must be a number or a square (d, d) matrix, got a 1-D array of shape "
+            f"{arr.shape}; for a diagonal matrix use Arm.gantry or np.diag"
+        )
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
         raise ValueError(
-            f"{name} must be a number, a 1-D array (a diagonal) or a square (d, d) matrix, "
-            f"got shape {np.shape(value)}"
+            f"{name} must be a number or a square (d, d) matrix, got shape {arr.shape}"
         )
     if size is not None and arr.shape[0] != size:
         raise ValueError(
@@ -129,9 +134,9 @@ class Arm:
 
         * a (d, d) array is the matrix itself; it must be symmetric to a relative
           :data:`SYMMETRY_RTOL` and is stored exactly symmetrized;
-        * a 1-D array of length d is the diagonal of the matrix (a gantry:
-          ``Arm(mass=[2.0, 5.0], stiffness=[1.0, 4.0])``);
-        * a number c is :math:`c I` (the defaults 0 give zero matrices).
+        * a number c is :math:`c I` (the defaults 0 give zero matrices);
+        * a 1-D array is refused: it could be a diagonal or a mistake. A gantry, whose
+          matrices are diagonal, is :meth:`Arm.gantry` with one number per axis.
 
         The mass must be positive definite (smallest eigenvalue above
         :data:`DEFINITE_RTOL` times the largest), damping and stiffness positive
@@ -198,6 +203,43 @@ class Arm:
 
     def __hash__(self) -> int:
         return hash(self._key())
+
+    def __reduce__(self):
+        # A pickled or deep-copied arm is built and checked afresh: its matrices are
+        # read-only again (a plain copy of the state would make them writable).
+        return (self.__class__, (self.mass, self.damping, self.stiffness))
+
+    @classmethod
+    def gantry(cls, mass, damping=0.0, stiffness=0.0) -> Arm:
+        r"""A gantry: d independent axes, with diagonal :math:`M`, :math:`C` and :math:`K`.
+
+        Each argument gives one number per axis (d of them), or one number for every
+        axis; at least one must give d numbers.
+
+        .. math::
+
+            M = \operatorname{diag}(m_1, \dots, m_d), \quad
+            C = \operatorname{diag}(c_1, \dots, c_d), \quad
+            K = \operatorname{diag}(k_1, \dots, k_d)
+
+        Examples
+        --------
+        >>> Arm.gantry(mass=[2.0, 5.0], stiffness=[4.0, 1.0]).axes
+        2
+        """
+        values = {"mass": mass, "damping": damping, "stiffness": stiffness}
+        sizes = {n: np.size(v) for n, v in values.items() if np.ndim(v) > 0}
+        if not sizes:
+            raise ValueError(
+                "mass, damping or stiffness must give one number per axis of the gantry, "
+                f"got only numbers {mass!r}, {damping!r}, {stiffness!r}"
+            )
+        d = next(iter(sizes.values()))
+        diagonals = {}
+        for name, value in values.items():
+            diagonal = check.array(name, value, (d,), allow_scalar=True)
+            diagonals[name] = np.diag(diagonal)
+        return cls(**diagonals)
 
     @classmethod
     def scaled(cls, L: float = 10.0) -> Arm:

@@ -207,11 +207,11 @@ def build_dmoc(
     >>> round(sol.cost / 1e6, 2)
     3.75
 
-    A gantry: two axes with their own mass, damping and stiffness (a 1-D array is a
-    diagonal), moved from (0.1, 0.2) to (0.3, 0.5) at rest. It is the two one-axis
+    A gantry: two independent axes with their own mass, damping and stiffness (diagonal
+    matrices), moved from (0.1, 0.2) to (0.3, 0.5) at rest. It is the two one-axis
     transfers side by side:
 
-    >>> gantry = wb.Arm(mass=[1000.0, 500.0], damping=[0.01, 0.02], stiffness=[20.0, 0.0])
+    >>> gantry = wb.Arm.gantry(mass=[1000.0, 500.0], damping=[0.01, 0.02], stiffness=[20.0, 0.0])
     >>> sol = wb.build_dmoc(gantry, [0.1, 0.2], [0.3, 0.5], steps=25, dt=0.016).solve()
     >>> sol.q.shape, round(sol.cost / 1e6, 2)
     ((26, 2), 5.87)
