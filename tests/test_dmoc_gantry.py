@@ -173,6 +173,7 @@ def test_bad_matrices_are_refused_naming_the_field(kwargs, field):
         (dict(mass=1.0, damping=[0.1, 0.2], stiffness=-1.0), "stiffness"),
         (dict(mass=[2.0, 5.0], damping="0"), "damping"),
         (dict(mass=2.0), "mass"),  # no axis count given
+        (dict(mass=[[2.0, 1.0], [3.0]]), "mass"),
     ],
 )
 def test_bad_gantry_diagonals_are_refused_naming_the_field(kwargs, field):

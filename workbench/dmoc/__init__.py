@@ -1,6 +1,7 @@
 """The actuator arm and its DMOC transfer (§II-A of the paper).
 
-* :mod:`~workbench.dmoc.arm` — the arm (1), a spring-mass-damper, and its scaled form;
+* :mod:`~workbench.dmoc.arm` — the arm (1), a spring-mass-damper with one axis or d (a
+  gantry, matrix M, C, K), and its scaled form;
 * :mod:`~workbench.dmoc.integrator` — the variational integrator (5)-(8) and the energy;
 * :mod:`~workbench.dmoc.scaling` — the units the QP is solved in;
 * :mod:`~workbench.dmoc.qp` — the readable DMOC quadratic program (10a)-(10d);

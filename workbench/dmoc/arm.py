@@ -228,7 +228,15 @@ class Arm:
         2
         """
         values = {"mass": mass, "damping": damping, "stiffness": stiffness}
-        sizes = {n: np.size(v) for n, v in values.items() if np.ndim(v) > 0}
+        sizes = {}
+        for name, value in values.items():
+            if isinstance(value, list | tuple | np.ndarray):
+                try:
+                    sizes[name] = np.size(value)
+                except ValueError:  # a ragged list
+                    raise ArgumentTypeError(
+                        f"{name} must be one number per axis, got {_short(value)}"
+                    ) from None
         if not sizes:
             raise ValueError(
                 "mass, damping or stiffness must give one number per axis of the gantry, "
