@@ -278,10 +278,17 @@ def display_width(fig: Figure) -> int:
     return round(fig.get_figwidth() * DISPLAY_DPI)
 
 
+#: zlib level of the panels' PNGs. Level 1 takes about a third of the encoding time of
+#: Pillow's default 6, for about 15 % more bytes: most of a slider release was the encoding
+#: (``benchmarks/panels.py``).
+PNG_COMPRESS_LEVEL = 1
+
+
 def figure_png(fig: Figure, dpi: int = DPI) -> bytes:
-    """The figure as PNG bytes, by default at :data:`DPI` (twice the display density)."""
+    """The figure as PNG bytes, by default at :data:`DPI` (twice the display density),
+    compressed at :data:`PNG_COMPRESS_LEVEL`."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
+    fig.savefig(buf, format="png", dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return buf.getvalue()
 
 
