@@ -48,9 +48,14 @@ def test_the_guide_covers_every_extension_point():
     titles = " ".join(SECTIONS)
     for topic in ("Dirichlet", "reaction term", "arm", "actuator shape", "plant", "policy"):
         assert topic in titles, topic
+    assert "domain" in titles
+    # wb.simulate takes the bar's scenario only: the domain section (the plate, issue 25)
+    # runs its pieces directly, and says so.
     assert all(
-        any("wb.simulate(" in code for _, code in blocks) for blocks in SECTIONS.values()
-    ), "every section uses its piece in wb.simulate"
+        any("wb.simulate(" in code for _, code in blocks)
+        for title, blocks in SECTIONS.items()
+        if "domain" not in title
+    ), "every section but the domain's uses its piece in wb.simulate"
 
 
 @pytest.mark.parametrize("title", list(SECTIONS))
