@@ -39,7 +39,7 @@ _EXPORTS = {
     "MMPCProblem": "mpc", "MMPCSolution": "mpc", "build_mmpc": "mpc",
     "Observer": "loop", "build_observer": "loop",
     "FiniteElementPlant": "plant", "ModalPlant": "plant", "PlantRun": "plant",
-    "simulate": "policy",
+    "PlateStudy": "policy", "simulate": "policy", "simulate_plate": "policy",
     "Scenario": "scenario", "load_scenario": "scenario", "paper_scenario": "scenario",
     "show": "core.show",
     "sweep": "sweeps",
@@ -59,7 +59,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     )
     from workbench.mpc import MMPCProblem, MMPCSolution, build_mmpc
     from workbench.plant import FiniteElementPlant, ModalPlant, PlantRun
-    from workbench.policy import simulate
+    from workbench.policy import PlateStudy, simulate, simulate_plate
     from workbench.scenario import Scenario, load_scenario, paper_scenario
     from workbench.sweeps import sweep
 
@@ -74,6 +74,7 @@ __all__ = [
     "ModalPlant",
     "Observer",
     "PlantRun",
+    "PlateStudy",
     "ReactionDiffusion",
     "Rectangle",
     "Scenario",
@@ -88,6 +89,7 @@ __all__ = [
     "paper_scenario",
     "show",
     "simulate",
+    "simulate_plate",
     "sweep",
 ]
 

@@ -249,11 +249,14 @@ def gramian_scan(model: ModalModel, positions, steps: int = 50) -> tuple[np.ndar
     (\tilde A_s^T)^k`, both over ``steps`` samples (:func:`gramian`). Where a position
     sits on a node of an unstable mode, both vanish: the two faces of Remark 1.
 
-    Returns ``(observability, controllability)``, each of shape (len(positions),).
+    Returns ``(observability, controllability)``, each of shape (len(positions),). On the
+    plate ``positions`` are points (m, 2) (or one (2,)).
     """
     z = np.atleast_1d(model.pde.check_position("positions", positions))
+    if model.pde.dimension > 1:  # points of a domain: one row each
+        z = z.reshape(-1, model.pde.dimension)
     a = model.A[model.slow]
-    obs, ctrl = np.empty(z.size), np.empty(z.size)
+    obs, ctrl = np.empty(len(z)), np.empty(len(z))
     for k, p in enumerate(z):
         C = model.point_functional(p)[model.slow][:, None]
         B = model.B(p)[model.slow][:, None]

@@ -59,18 +59,21 @@ class History:
         Sample times, in time units.
     u : ndarray, shape (T,)
         Applied inputs, held over each sample.
-    position : ndarray, shape (T,)
-        Actuator position held over each sample, in length units.
+    position : ndarray, shape (T,) or (T, 2)
+        Actuator position held over each sample, in length units; on the plate one
+        point :math:`(q_1, q_2)` per sample.
     modes : ndarray, shape (n, T+1)
         The plant's state projected onto the controller model's n modes.
     constraint_value : ndarray, shape (T+1,)
-        The plant's true :math:`x(\\zeta_c, t_i)` at the constraint point.
+        The plant's true :math:`x(\\zeta_c, t_i)` at the constraint point (a point of the
+        plane on the plate).
     slack : ndarray, shape (T,)
         The slack of the first constrained step of each MPC plan.
     l2_norm : ndarray, shape (T+1,)
         :math:`\\|x(\\cdot, t_i)\\|_{L^2}` of the plant state.
-    z : ndarray, shape (Z,)
-        Grid on which the plant's profile is recorded.
+    z : ndarray, shape (Z,) or (Z, 2)
+        Grid on which the plant's profile is recorded; on the plate the points of an
+        :math:`n_1 \\times n_2` tensor grid, :math:`\\zeta_1` slow (``Z = n_1 n_2``).
     profile : ndarray, shape (T+1, Z)
         The plant's profile :math:`x(z, t_i)`.
     cost : float
@@ -137,7 +140,7 @@ def closed_loop(
     schedule: Schedule,
     progress: bool = False,
     decisions: Callable[[], tuple] | None = None,
-    n_grid: int = 101,
+    n_grid: int | None = None,
     fast: bool = False,
     feedback=None,
 ) -> History:
@@ -146,8 +149,17 @@ def closed_loop(
     ``schedule(i, x, u_prev)`` returns the actuator positions over the horizon as seen at
     step ``i``; its first entry is where the actuator sits during step ``i``.
     ``decisions`` is called once at the end to collect the policy's record. The plant's
-    profile is recorded on ``n_grid`` equispaced points. ``fast`` is passed on to
-    ``mpc.solve`` (the condensed formulation's direct solver path).
+    profile is recorded on ``n_grid`` equispaced points (default 101); on the plate on
+    ``n_grid`` equispaced points along each side (default 21, so 441 points). ``fast``
+    is passed on to ``mpc.solve`` (the condensed formulation's direct solver path).
+
+    On the plate (the model's PDE on a :class:`~workbench.modal.rectangle.Rectangle`)
+    the positions are points: ``schedule`` returns an (N, 2) path, the plant is a
+    :class:`~workbench.plant.plate.PlateFiniteElementPlant` or a
+    :class:`~workbench.plant.plants.ModalPlant` of the plate's PDE (any object with the
+    methods the loop calls: ``dt``, ``dim``, ``initial_state``, ``step``,
+    ``modal_coordinates``, ``point_value``, ``l2_norm``, ``profile``), ``x0_profile``
+    is called as ``f(zeta_1, zeta_2)``, and :attr:`History.position` has shape (T, 2).
 
     ``mpc`` is an :class:`~workbench.mpc.MMPCProblem`: the loop uses its ``model``,
     ``horizon``, ``constraint_point``, the current weights ``Q`` and ``R`` (floats), and
@@ -163,7 +175,9 @@ def closed_loop(
     zeta_c = mpc.constraint_point
     if zeta_c is None:
         raise ValueError("mpc must have a constraint_point: the loop records x(zeta_c)")
-    n_grid = check.integer_at_least("n_grid", n_grid, 2)
+    _check_plant_domain(model, plant)
+    n_grid = 101 if n_grid is None and model.pde.dimension == 1 else n_grid
+    n_grid = check.integer_at_least("n_grid", 21 if n_grid is None else n_grid, 2)
     # BLAS limited to one thread around the loop's small dense work (see _threads).
     with blas_threads():
         return _run(
@@ -182,7 +196,8 @@ def _run(mpc, plant, x0_profile, T, schedule, progress, decisions, n_grid, fast,
     estimate = np.empty((n, T + 1))
     states = np.empty((T + 1, plant.dim))  # read out after the loop, all at once
     u = np.empty(T)
-    position = np.empty(T)
+    dimension = model.pde.dimension
+    position = np.empty(T) if dimension == 1 else np.empty((T, dimension))
     slack = np.zeros(T)
     status: list[str] = []
 
@@ -220,7 +235,7 @@ def _run(mpc, plant, x0_profile, T, schedule, progress, decisions, n_grid, fast,
     else:
         estimate[:, T] = feedback.estimate(plant, s, u[T - 1], position[T - 1])
         measurements = np.array(feedback.measurements).T
-    z = np.linspace(0.0, model.pde.length, n_grid)
+    z = _profile_grid(model.pde, n_grid)
     value, norm = plant.point_value(states, zeta_c), plant.l2_norm(states)
     profile = plant.profile(states, z).T
     cost = float(np.sum(Q * norm[:T] ** 2 + R * u**2))
@@ -243,6 +258,27 @@ def _run(mpc, plant, x0_profile, T, schedule, progress, decisions, n_grid, fast,
     )
 
 
+def _check_plant_domain(model, plant) -> None:
+    """Refuse a plant of another domain than the model's (a bar plant for a plate MPC)."""
+    pde = getattr(plant, "pde", None)
+    domain = plant.plate if hasattr(plant, "plate") else getattr(pde, "domain", None)
+    if domain != model.pde.domain:
+        raise ValueError(
+            f"plant must be on the MPC model's domain ({model.pde.domain or 'the bar'}), "
+            f"got a plant on {domain or 'the bar'}"
+        )
+
+
+def _profile_grid(pde, n_grid: int) -> np.ndarray:
+    """The points where the loop records the profile: (n_grid,) on the bar, the
+    (n_grid * n_grid, 2) tensor grid of the plate (zeta_1 slow)."""
+    if pde.dimension == 1:
+        return np.linspace(0.0, pde.length, n_grid)
+    sides = [np.linspace(0.0, length, n_grid) for length in pde.domain.lengths]
+    z1, z2 = np.meshgrid(*sides, indexing="ij")
+    return np.column_stack([z1.ravel(), z2.ravel()])
+
+
 def simulate_fixed(
     mpc,
     plant,
@@ -253,8 +289,14 @@ def simulate_fixed(
     fast: bool = False,
     feedback=None,
 ) -> History:
-    """Closed loop with the actuator held at ``position`` throughout."""
-    path = np.full(mpc.horizon, float(mpc.model.pde.check_position("position", position)))
+    """Closed loop with the actuator held at ``position`` throughout.
+
+    ``position`` is a float on the bar, one point (2,) on the plate.
+    """
+    p = mpc.model.pde.check_position("position", position)
+    if p.ndim != (0 if mpc.model.pde.dimension == 1 else 1):
+        raise ValueError(f"position must be a single position, got shape {p.shape}")
+    path = np.full(mpc.horizon, float(p)) if p.ndim == 0 else np.tile(p, (mpc.horizon, 1))
     return closed_loop(
         mpc,
         plant,

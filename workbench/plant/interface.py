@@ -46,24 +46,34 @@ class Plant:
     def point_value(self, s, zeta: float):
         r"""The point-state value :math:`x(\zeta) = \int_0^l \delta(\zeta - z)\,x(z)\,dz`.
 
-        A float for a single state (dim,), shape (T,) for stacked states (T, dim).
+        A float for a single state (dim,), shape (T,) for stacked states (T, dim). On a
+        domain (the plate) ``zeta`` is one point (dimension,).
         """
         zeta = self.pde.check_position("zeta", zeta)
-        if zeta.ndim != 0:
+        if zeta.ndim != self._point_ndim:
             raise ValueError(f"zeta must be a single position, got shape {zeta.shape}")
         v = self.profile(s, zeta[None])
         return float(v[0]) if v.ndim == 1 else v[0]
 
     def step(self, s: np.ndarray, u: float, q: float) -> np.ndarray:
-        """One exact zero-order-hold step of length ``dt``: input ``u`` held, actuator at ``q``."""
+        """One exact zero-order-hold step of length ``dt``: input ``u`` held, actuator at ``q``.
+
+        ``q`` is a float on the bar, one point (dimension,) on a domain (the plate's
+        :class:`~workbench.plant.plants.ModalPlant`).
+        """
         s = self._check_state(s)
         if s.ndim != 1:
             raise ValueError(f"s must be one state of shape ({self.dim},), got {s.shape}")
         u = check.finite("u", u)
         q = self.pde.check_position("q", q)
-        if q.ndim != 0:
+        if q.ndim != self._point_ndim:
             raise ValueError(f"q must be a single position, got shape {q.shape}")
-        return self._step(s, u, float(q))
+        return self._step(s, u, float(q) if q.ndim == 0 else q)
+
+    @property
+    def _point_ndim(self) -> int:
+        """0 on the bar (a position is a float), 1 on a domain (a point (dimension,))."""
+        return 0 if self.pde.dimension == 1 else 1
 
     def run(self, f: Callable, u, positions) -> PlantRun:
         r"""Simulate from the profile ``f`` with inputs ``u`` (T,) held over each step.

@@ -128,6 +128,11 @@ class FiniteElementPlant(Plant):
     ) -> None:
         if not isinstance(pde, ReactionDiffusion):
             raise ArgumentTypeError(f"pde must be a ReactionDiffusion, got {type(pde).__name__}")
+        if pde.domain is not None:
+            raise ValueError(
+                "pde must be on the bar (domain=None) for FiniteElementPlant; on the plate "
+                f"use PlateFiniteElementPlant, got domain={pde.domain!r}"
+            )
         self.pde = pde
         self.dt = check.positive("dt", dt)
         check.integer_in_range("n_nodes", n_nodes, MIN_NODES, MAX_NODES)

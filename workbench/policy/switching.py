@@ -50,6 +50,7 @@ from workbench.modal.galerkin import ModalModel, modal_model
 from workbench.mpc.build import build_mmpc
 from workbench.mpc.problem import MMPCProblem
 from workbench.plant.plants import FiniteElementPlant, ModalPlant
+from workbench.policy.nodes import infeasible_reason
 from workbench.scenario.definition import Scenario
 
 POLICIES = ("switching", "fixed")
@@ -60,14 +61,18 @@ class Candidate:
     """One candidate position scored at a decision instant.
 
     ``score`` is ``mpc_cost + transfer_weight * dmoc_cost``, or ``inf`` if the MPC
-    along that transfer is infeasible.
+    along that transfer is infeasible; ``reason`` then says why (Remark 1: the
+    candidate sits on a node, or on the plate a nodal line, of an unstable mode;
+    :func:`~workbench.policy.nodes.infeasible_reason`), and is empty for a feasible
+    candidate. ``position`` is a float on the bar, a point ``(q_1, q_2)`` on the plate.
     """
 
-    position: float
+    position: float | tuple[float, float]
     mpc_cost: float
     dmoc_cost: float
     score: float
     status: str
+    reason: str = ""
 
     @property
     def feasible(self) -> bool:
@@ -80,9 +85,9 @@ class Decision:
 
     step: int
     time: float
-    current: float
+    current: float | tuple[float, float]
     candidates: tuple[Candidate, ...]
-    choice: float
+    choice: float | tuple[float, float]
 
     @property
     def moves(self) -> bool:
@@ -94,14 +99,16 @@ class TransferTable:
     r"""DMOC transfers between every ordered pair of prespecified positions.
 
     ``trajectory[j][i]`` is :math:`q_0, \dots, q_{N_d}` from ``positions[j]`` to
-    ``positions[i]`` (rest to rest), and ``cost[j, i]`` its :math:`J_{dmoc}`.
+    ``positions[i]`` (rest to rest), and ``cost[j, i]`` its :math:`J_{dmoc}`. On the
+    plate (:func:`~workbench.policy.plate.plate_transfer_table`) the positions are
+    points ``(q_1, q_2)`` and the trajectories have shape (N_d + 1, 2).
     """
 
-    positions: tuple[float, ...]
+    positions: tuple
     trajectory: tuple[tuple[np.ndarray, ...], ...]
     cost: np.ndarray
 
-    def index(self, p: float) -> int:
+    def index(self, p) -> int:
         return self.positions.index(p)
 
 
@@ -150,6 +157,12 @@ class SwitchingPolicy:
     checks it). The first decision is always scored in full, since the summary
     re-scores it for other weights. Once the state has decayed, every decision is of
     this kind, and a switching run costs little more than a fixed one.
+
+    ``scenario`` is read for four numbers only: ``start_position``,
+    ``decision_interval``, ``transfer_weight`` and ``dt``. A
+    :class:`~workbench.scenario.Scenario` has them, and so has the plate's
+    :class:`~workbench.policy.plate.PlateStudy`, whose positions are points
+    ``(q_1, q_2)``: then the paths are (N, 2) and the table's trajectories (N_d + 1, 2).
     """
 
     def __init__(
@@ -178,15 +191,15 @@ class SwitchingPolicy:
         """Actuator positions over the horizon along ``route`` from its sample ``k`` on."""
         N = self.mpc.horizon
         rest = route[k:]
-        if rest.size >= N:
+        if len(rest) >= N:
             return rest[:N].copy()
-        return np.concatenate([rest, np.full(N - rest.size, route[-1])])
+        return np.concatenate([rest, np.repeat(route[-1:], N - len(rest), axis=0)])
 
     def __call__(self, step: int, x: np.ndarray, u_prev: float) -> np.ndarray:
         self.plan = None
         if self._route is not None:
             self._route_step += 1
-            if self._route_step < self._route.size - 1:
+            if self._route_step < len(self._route) - 1:
                 return self._path(self._route, self._route_step)
             self.position = self._target
             self._route, self._rest_steps = None, 0
@@ -200,6 +213,8 @@ class SwitchingPolicy:
 
     def _stay(self) -> np.ndarray:
         """The actuator held still at its position over the whole horizon."""
+        if isinstance(self.position, tuple):  # a point of the plate
+            return np.tile(np.array(self.position), (self.mpc.horizon, 1))
         return np.full(self.mpc.horizon, self.position)
 
     def _decide(self, step: int, x: np.ndarray, u_prev: float) -> None:
@@ -219,7 +234,10 @@ class SwitchingPolicy:
                 sol = self.mpc.solve(x, path, u_prev=u_prev, fast=self.fast)
             dmoc = float(tab.cost[j, i])
             score = sol.cost + w * dmoc if sol.ok else np.inf
-            candidates.append(Candidate(p, float(sol.cost), dmoc, float(score), sol.status))
+            reason = "" if sol.ok else infeasible_reason(self.mpc.model, p, sol)
+            candidates.append(
+                Candidate(p, float(sol.cost), dmoc, float(score), sol.status, reason)
+            )
             plans.append(sol)
         scores = np.array([c.score for c in candidates])
         best = int(np.argmin(scores))
