@@ -16,9 +16,11 @@ from workbench.modal.dynamics import dynamics_constraints
 from workbench.modal.galerkin import (
     ACTUATOR_SHAPES,
     MAX_EXPONENT,
+    EigenspaceCutWarning,
     ModalModel,
     check_project_budget,
     modal_model,
+    warn_eigenspace_cut,
     zoh_factor,
 )
 from workbench.modal.pde import BOUNDARIES, Domain, ReactionDiffusion
@@ -31,6 +33,7 @@ __all__ = [
     "PLATE_ACTUATORS",
     "TIE_TOLERANCE",
     "Domain",
+    "EigenspaceCutWarning",
     "ModalModel",
     "NodalLine",
     "ReactionDiffusion",
@@ -38,5 +41,6 @@ __all__ = [
     "check_project_budget",
     "dynamics_constraints",
     "modal_model",
+    "warn_eigenspace_cut",
     "zoh_factor",
 ]

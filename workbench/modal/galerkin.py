@@ -60,6 +60,7 @@ source strength (state × length / time), since :math:`\delta` carries 1/length.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -496,4 +497,45 @@ def modal_model(
     """
     if not isinstance(pde, ReactionDiffusion):
         raise ArgumentTypeError(f"pde must be a ReactionDiffusion, got {type(pde).__name__}")
-    return ModalModel(pde, n_modes, dt, actuator, actuator_width)
+    model = ModalModel(pde, n_modes, dt, actuator, actuator_width)
+    warn_eigenspace_cut(pde, model.n_modes, stacklevel=3)
+    return model
+
+
+class EigenspaceCutWarning(UserWarning):
+    """``n_modes`` ends inside a repeated eigenvalue: the model keeps part of its eigenspace."""
+
+
+def warn_eigenspace_cut(pde: ReactionDiffusion, n_modes: int, stacklevel: int = 2) -> str:
+    r"""Warn (:class:`EigenspaceCutWarning`) where ``n_modes`` cuts a repeated eigenvalue.
+
+    On a domain with an ``eigenspace_cut(n_modes)`` (the plate's
+    :meth:`~workbench.modal.rectangle.Rectangle.eigenspace_cut`, ties within its
+    :data:`~workbench.modal.rectangle.TIE_TOLERANCE`), for example a square with
+    ``n_modes = 2``: it keeps :math:`(0, 1)` without :math:`(1, 0)`. The text names
+    ``n_modes``, the eigenvalue, the modes kept and left out, and the nearest counts
+    below and above that keep whole eigenspaces: the model then depends on the
+    tie-break of :meth:`~workbench.modal.rectangle.Rectangle.mode_indices`, not on the
+    PDE alone.
+    Returns the text, "" on the bar or without a cut.
+    """
+    cut = getattr(pde.domain, "eigenspace_cut", None)
+    split = None if cut is None else cut(n_modes)
+    if split is None:
+        return ""
+    below, above = split
+    lam = float(pde.eigenvalues(above)[n_modes - 1])
+    jk = pde.wavenumbers(above)
+
+    def names(rows):
+        return ", ".join(f"({int(j)}, {int(k)})" for j, k in rows)
+
+    text = (
+        f"n_modes = {n_modes} ends inside the repeated eigenvalue lambda = {lam:.6g} of "
+        f"modes {names(jk[below:above])}: the model keeps {names(jk[below:n_modes])} but "
+        f"not {names(jk[n_modes:above])} (ties broken by (j, k)): the model then depends "
+        f"on the tie-break, not on the PDE alone; n_modes = {below} (below) or {above} "
+        "(above) keeps whole eigenspaces"
+    )
+    warnings.warn(text, EigenspaceCutWarning, stacklevel=stacklevel)
+    return text

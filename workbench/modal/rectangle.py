@@ -75,9 +75,8 @@ class NodalLine(NamedTuple):
     position: float
 
 
-@lru_cache(maxsize=64)
-def _sorted_modes(ratio: float, first_1: int, first_2: int, n_modes: int) -> np.ndarray:
-    """The ``n_modes`` index pairs of smallest key j² + ratio k², ties by (j, k)."""
+def _ordered(ratio: float, first_1: int, first_2: int, n_modes: int):
+    """The candidate pairs (j, k), their order (by tie group, then (j, k)) and groups."""
     # The n smallest keys lie among j < first_1 + n and k < first_2 + n: the n modes
     # (j, first_2), j < first_1 + n, all have smaller keys than any j >= first_1 + n.
     j, k = np.meshgrid(
@@ -93,9 +92,24 @@ def _sorted_modes(ratio: float, first_1: int, first_2: int, n_modes: int) -> np.
     new_group = np.diff(key_sorted) > TIE_TOLERANCE * key_sorted[1:]
     group = np.concatenate([[0], np.cumsum(new_group)])
     order = order[np.lexsort((k[order], j[order], group))]
+    return j, k, order, group  # the reordering stays within groups: group is per place
+
+
+@lru_cache(maxsize=64)
+def _sorted_modes(ratio: float, first_1: int, first_2: int, n_modes: int) -> np.ndarray:
+    """The ``n_modes`` index pairs of smallest key j² + ratio k², ties by (j, k)."""
+    j, k, order, _ = _ordered(ratio, first_1, first_2, n_modes)
     out = np.stack([j[order[:n_modes]], k[order[:n_modes]]], axis=1)
     out.flags.writeable = False
     return out
+
+
+@lru_cache(maxsize=64)
+def _tie_groups(ratio: float, first_1: int, first_2: int, n_modes: int) -> np.ndarray:
+    """The tie group (repeated eigenvalue) of each of the ``n_modes`` first modes."""
+    group = _ordered(ratio, first_1, first_2, n_modes)[3][:n_modes]
+    group.flags.writeable = False
+    return group
 
 
 @dataclass(frozen=True)
@@ -176,6 +190,34 @@ class Rectangle:
         first_1 = int(self.boundary_1 == "dirichlet")
         first_2 = int(self.boundary_2 == "dirichlet")
         return _sorted_modes((self.length_1 / self.length_2) ** 2, first_1, first_2, n)
+
+    def eigenspace_cut(self, n_modes: int) -> tuple[int, int] | None:
+        r"""Where the first ``n_modes`` modes end inside a repeated eigenvalue.
+
+        ``None`` when they hold whole eigenspaces: mode ``n_modes - 1`` (the last kept)
+        and mode ``n_modes`` (the first left out) have keys :math:`j^2 + r k^2` that
+        are not tied within :data:`TIE_TOLERANCE`, the tolerance of
+        :meth:`mode_indices`. Otherwise ``(below, above)``: the largest count of modes
+        below ``n_modes`` and the smallest above it that keep whole eigenspaces (the
+        eigenspace cut is modes ``below`` to ``above - 1``). On a square, ``n_modes =
+        2`` keeps :math:`(0, 0), (0, 1)` but not :math:`(1, 0)`: ``(1, 3)``.
+        """
+        n = check.integer_at_least("n_modes", n_modes, 1)
+        self.mode_indices(n)  # the same budget check
+        args = (
+            (self.length_1 / self.length_2) ** 2,
+            int(self.boundary_1 == "dirichlet"),
+            int(self.boundary_2 == "dirichlet"),
+        )
+        extra = 8
+        while True:
+            group = _tie_groups(*args, n + extra)
+            if group[n - 1] != group[n]:
+                return None
+            if group[-1] > group[n - 1]:  # the cut group ends inside these modes
+                below = int(np.argmax(group == group[n - 1]))
+                return below, int(np.count_nonzero(group <= group[n - 1]))
+            extra *= 2
 
     def eigenvalues(self, n_modes: int, kappa: float, eta: float) -> np.ndarray:
         r"""The ``n_modes`` largest eigenvalues, in non-increasing order, shape (n,).
