@@ -18,17 +18,22 @@ records such a candidate as infeasible, with the reason, and never scores it as 
 
 :func:`blind_modes` finds the modes, :func:`describe_blind` names them (and on the plate
 the line), :func:`infeasible_reason` is what the policy's
-:class:`~workbench.policy.switching.Candidate` records, and :func:`warn_blind_candidates`
+:class:`~workbench.policy.switching.Candidate` records (on the plate with the MPC's
+hint's modes named by :math:`(j, k)`, :func:`name_hint_modes`), and :func:`warn_blind_candidates`
 warns, once per candidate, when a study is set up.
 """
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
 
 from workbench.modal.galerkin import ModalModel
+
+#: The MPC's hint names the blind modes by model index: "mode(s) [1, 2]".
+_HINT_MODES = re.compile(r"mode\(s\) \[([\d,\s]*)\]")
 
 #: |B_n(p)| below this fraction of max |B(p)| is a structural zero (as the MPC's hint).
 BLIND_TOLERANCE = 1e-9
@@ -108,8 +113,29 @@ def infeasible_reason(model: ModalModel, position, sol) -> str:
             f"Remark 1: {blind}; resting there, the terminal equality (29f) on the unstable "
             f"modes cannot be met (the MPC is {sol.status})"
         )
-    hint = getattr(sol, "hint", "")
+    hint = name_hint_modes(model, getattr(sol, "hint", ""))
     return f"the MPC is {sol.status}" + (f": {hint}" if hint else "")
+
+
+def name_hint_modes(model: ModalModel, hint: str) -> str:
+    """The MPC's ``hint`` with its blind modes named as :func:`describe_blind` names them.
+
+    The MPC (:func:`workbench.mpc.checks.hint`) names the modes by their index in the
+    model ("mode(s) [1, 2]"); on the plate that index says little, and this gives their
+    :math:`(j, k)` instead ("mode(s) (1, 0), (0, 1)"). On the bar the hint is returned
+    unchanged.
+    """
+    if not hint or model.pde.dimension == 1:
+        return hint
+    jk = model.pde.wavenumbers(model.n_modes)
+
+    def name(match: re.Match) -> str:
+        idx = [int(v) for v in match.group(1).split(",") if v.strip()]
+        if not idx or max(idx) >= len(jk):
+            return match.group(0)
+        return "mode(s) " + ", ".join(f"({int(jk[n, 0])}, {int(jk[n, 1])})" for n in idx)
+
+    return _HINT_MODES.sub(name, hint)
 
 
 def warn_blind_candidates(model: ModalModel, positions) -> list[str]:
@@ -137,5 +163,6 @@ __all__ = [
     "blind_modes",
     "describe_blind",
     "infeasible_reason",
+    "name_hint_modes",
     "warn_blind_candidates",
 ]
