@@ -51,9 +51,11 @@ Readings of the paper used here:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import cvxpy as cp
+import numpy as np
 
 from workbench.core import validate as check
 from workbench.modal.galerkin import ModalModel
@@ -112,6 +114,7 @@ def build_mmpc(
     formulation: str = "sparse",
     solver: str = "CLARABEL",
     solver_opts: dict | None = None,
+    n_inputs: int | None = None,
 ) -> MMPCProblem:
     r"""Build the modal MPC problem (26), (28), (29a)–(29f) as one DPP CVXPY problem.
 
@@ -186,6 +189,15 @@ def build_mmpc(
         Keyword options passed to the solver on every solve, e.g. tolerances. None (the
         default) uses :data:`~workbench.mpc.problem.DEFAULT_SOLVER_OPTS` (Clarabel without
         iterative refinement); a dict, even an empty one, replaces them.
+    n_inputs : int, optional
+        :math:`m \ge 1` actuators, each its own input
+        (:func:`~workbench.mpc.sparse.sparse_mmpc_inputs`). None (the default) is one
+        actuator with scalar weights, the path above. With ``n_inputs=m``: ``R`` and
+        ``du_weight`` are a number :math:`r` (for :math:`r I`) or an (m, m) symmetric
+        positive definite matrix (``du_weight`` may also be 0); ``u_bounds`` one pair for
+        every input or m pairs; ``du_max`` a number or m numbers; ``solve`` takes
+        positions of shape (m,) or (N, m) ((m, 2) or (N, m, 2) on the plate), ``u_prev``
+        of shape (m,), and returns ``u`` of shape (N, m).
 
     Returns
     -------
@@ -203,6 +215,12 @@ def build_mmpc(
     model = _check_model(model)
     horizon = check.integer_at_least("horizon", horizon, 1)
     Q = check.nonnegative("Q", check.real_number("Q", Q))
+    if n_inputs is not None:
+        return _build_inputs(
+            model, horizon, Q, R, u_bounds, x_bounds, constraint_point, slack_weight,
+            slack_quadratic_weight, du_weight, du_max, cost_modes, formulation, solver,
+            solver_opts, n_inputs,
+        )  # fmt: skip
     R = check.positive("R", check.real_number("R", R))
     u_bounds = check.open_bounds("u_bounds", check.bounds("u_bounds", u_bounds))
     x_bounds = check.open_bounds("x_bounds", check.bounds("x_bounds", x_bounds))
@@ -247,6 +265,87 @@ def build_mmpc(
         cost_modes=cost_modes,
     )  # fmt: skip
     return MMPCProblem(model, horizon, settings, formulation, solver, solver_opts)
+
+
+def _scalar_settings(*args) -> MMPCSettings:
+    """The checked settings of one actuator (for :func:`_build_inputs`)."""
+    return build_mmpc(*args).settings
+
+
+def _build_inputs(
+    model, horizon, Q, R, u_bounds, x_bounds, constraint_point, slack_weight,
+    slack_quadratic_weight, du_weight, du_max, cost_modes, formulation, solver,
+    solver_opts, n_inputs,
+) -> MMPCProblem:  # fmt: skip
+    """:func:`build_mmpc` with ``n_inputs=m``: check the per-input arguments, then build
+    with the scalar checks of the rest (one representative input)."""
+    if isinstance(n_inputs, bool) or not isinstance(n_inputs, int | np.integer):
+        raise TypeError(f"n_inputs must be an int >= 1 or None, got {n_inputs!r}")
+    m = check.integer_at_least("n_inputs", int(n_inputs), 1)
+    R = _weight_matrix("R", R, m, allow_zero=False)
+    P = _weight_matrix("du_weight", du_weight, m, allow_zero=True)
+    pairs = None
+    if u_bounds is not None:
+        arr = np.asarray(u_bounds, dtype=object)
+        if arr.ndim == 1 and arr.shape == (2,) and not isinstance(u_bounds[0], tuple | list):
+            u_bounds = [u_bounds] * m
+        if len(u_bounds) != m:
+            raise ValueError(
+                f"u_bounds must be one pair (low, high) or n_inputs = {m} pairs, got "
+                f"{len(u_bounds)} pairs"
+            )
+        pairs = [check.open_bounds("u_bounds", check.bounds("u_bounds", b)) for b in u_bounds]
+        pairs = (tuple(b[0] for b in pairs), tuple(b[1] for b in pairs))
+    rates = None
+    if du_max is not None:
+        values = np.atleast_1d(np.asarray(du_max, dtype=float))
+        if values.size == 1:
+            values = np.full(m, float(values[0]))
+        if values.shape != (m,):
+            raise ValueError(
+                f"du_max must be a number or n_inputs = {m} numbers, got shape {values.shape}"
+            )
+        rates = tuple(
+            check.positive("du_max", check.real_number("du_max", float(v))) for v in values
+        )
+    # the scalar checks of everything else (the first input stands for the others)
+    one = _scalar_settings(
+        model, horizon, Q, 1.0, None, x_bounds, constraint_point, slack_weight,
+        slack_quadratic_weight, 0.0, None, cost_modes, formulation, solver, solver_opts,
+    )  # fmt: skip
+    if formulation == "condensed":
+        need = condensed_bytes(horizon * m, model.n_modes)
+        if need > MEMORY_BUDGET_BYTES:
+            raise ValueError(
+                f"horizon = {horizon}, n_inputs = {m}: the condensed formulation needs about "
+                f"{need / 2**30:.1f} GiB, above its memory budget; use formulation='sparse'"
+            )
+    settings = dataclasses.replace(one, R=R, u_bounds=pairs, du_weight=P, du_max=rates, n_inputs=m)
+    return MMPCProblem(model, horizon, settings, formulation, solver, solver_opts)
+
+
+def _weight_matrix(name: str, value, m: int, allow_zero: bool) -> np.ndarray:
+    """A number r (for r I) or an (m, m) symmetric positive definite matrix, as an array
+    (with ``allow_zero``, 0 too: no such term)."""
+    try:
+        W = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name} must be a number or an ({m}, {m}) matrix, got {value!r}"
+        ) from None
+    if W.ndim == 0:
+        W = float(W) * np.eye(m)
+    if W.shape != (m, m):
+        raise ValueError(f"{name} must be a number or an ({m}, {m}) matrix, got shape {W.shape}")
+    if not np.isfinite(W).all() or not np.array_equal(W, W.T):
+        raise ValueError(f"{name} must be finite and symmetric")
+    if allow_zero and not W.any():
+        return W
+    if np.linalg.eigvalsh(W).min() <= 0:
+        raise ValueError(
+            f"{name} must be positive definite, got eigenvalues {np.linalg.eigvalsh(W)}"
+        )
+    return W
 
 
 def _check_model(model) -> ModalModel:

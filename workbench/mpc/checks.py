@@ -48,6 +48,8 @@ def positions(mpc, positions) -> tuple[np.ndarray, bytes]:
         arr = np.asarray(positions, dtype=float)
     except (TypeError, ValueError):
         raise TypeError(f"positions must be real numbers, got {positions!r}") from None
+    if mpc.multi:
+        return _inputs_positions(mpc, arr)
     if mpc.model.pde.domain is not None:
         return _points(mpc, arr)
     if arr.ndim == 0:
@@ -60,6 +62,47 @@ def positions(mpc, positions) -> tuple[np.ndarray, bytes]:
     if key not in mpc._paths:
         arr = mpc.model.pde.check_position("positions", arr)
     return arr, key
+
+
+def _inputs_positions(mpc, arr: np.ndarray) -> tuple[np.ndarray, bytes]:
+    """:func:`positions` with m actuators: one position each, (m,), held over the horizon,
+    or one per step, (N, m); on the plate points, (m, 2) or (N, m, 2)."""
+    N, m = mpc.horizon, mpc.n_inputs
+    d = mpc.model.pde.dimension if mpc.model.pde.domain is not None else None
+    one, path = ((m,), (N, m)) if d is None else ((m, d), (N, m, d))
+    if arr.ndim == 0 and m == 1 and d is None:
+        arr = np.full(path, float(arr))
+    if arr.shape == one:
+        arr = np.broadcast_to(arr, path)
+    if arr.shape != path:
+        raise ValueError(
+            f"positions must have shape {one} (one per actuator, n_inputs = {m}) or "
+            f"{path} (one per step and actuator), got shape {arr.shape}"
+        )
+    arr = np.ascontiguousarray(arr, dtype=float)
+    key = arr.tobytes()
+    if key not in mpc._paths:
+        flat = arr.reshape(N * m, d) if d is not None else arr.reshape(N * m)
+        mpc.model.pde.check_position("positions", flat)
+    return arr, key
+
+
+def inputs(mpc, u) -> np.ndarray:
+    """``u_prev`` with m actuators: m finite numbers (a number is held for each)."""
+    m = mpc.n_inputs
+    if isinstance(u, bool | np.bool_):
+        raise TypeError(f"u_prev must be {m} real numbers, got {u!r}")
+    try:
+        arr = np.asarray(u, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"u_prev must be {m} real numbers, got {u!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(m, float(arr))
+    if arr.shape != (m,):
+        raise ValueError(f"u_prev must have shape ({m},), one per input, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"u_prev must be finite, got {u!r}")
+    return arr
 
 
 def _points(mpc, arr: np.ndarray) -> tuple[np.ndarray, bytes]:
@@ -93,6 +136,8 @@ def plan_violation(mpc, x0, q, u_prev: float, u, x, slack, s: float) -> float:
     if not (np.isfinite(u).all() and np.isfinite(x).all() and np.isfinite(slack).all()):
         return np.inf
     size = max(s, float(np.abs(x).max()))
+    if mpc.multi:
+        return _plan_violation_inputs(mpc, x0, q, u_prev, u, x, slack, s, size)
     residual = x[:, 1:] - model.A[:, None] * x[:, :-1] - model.B(q) * u
     worst = max(float(np.abs(x[:, 0] - x0).max()), float(np.abs(residual).max()))
     if model.n_unstable:
@@ -118,6 +163,39 @@ def plan_violation(mpc, x0, q, u_prev: float, u, x, slack, s: float) -> float:
     return worst
 
 
+def _plan_violation_inputs(mpc, x0, q, u_prev, u, x, slack, s, size) -> float:
+    """:func:`plan_violation` with m inputs: ``u`` (N, m), bounds and Δu per input."""
+    model = mpc.model
+    Bd = mpc._input_map(q)
+    residual = x[:, 1:] - model.A[:, None] * x[:, :-1] - np.einsum("nij,ij->ni", Bd, u)
+    worst = max(float(np.abs(x[:, 0] - x0).max()), float(np.abs(residual).max()))
+    if model.n_unstable:
+        worst = max(worst, float(np.abs(x[model.slow, -1]).max()))
+    worst /= size
+
+    def over(values, bound):  # per input j: values[:, j] above bound[j]
+        bound = np.asarray(bound, dtype=float)
+        finite = np.isfinite(bound)
+        if not finite.any():
+            return 0.0
+        excess = (values[:, finite] - bound[finite]) / (s + np.abs(bound[finite]))
+        return max(0.0, float(excess.max()))
+
+    if mpc.u_bounds is not None:
+        u_min, u_max = (np.asarray(v, dtype=float) for v in mpc.u_bounds)
+        worst = max(worst, over(u, u_max), over(-u, -u_min))
+    if mpc.du_max is not None:
+        m = mpc.n_inputs
+        du = np.diff(u, axis=0, prepend=np.reshape(u_prev, (1, m)), append=np.zeros((1, m)))
+        worst = max(worst, over(np.abs(du), mpc.du_max))
+    if mpc.x_bounds is not None:
+        x_min, x_max = mpc.x_bounds
+        point = (mpc._S @ x[:, 1:])[:, None]
+        eps = slack[:, None] if mpc.soft else 0.0
+        worst = max(worst, over(point - eps, [x_max]), over(-point - eps, [-x_min]))
+    return worst
+
+
 def hint(mpc, q: np.ndarray, status: str, note: str = "") -> str:
     """What to change when the solve failed, for :meth:`MMPCSolution.raise_for_status`."""
     if status not in INFEASIBLE_STATUSES:
@@ -128,6 +206,9 @@ def hint(mpc, q: np.ndarray, status: str, note: str = "") -> str:
         if note:
             text = f"{note}; {text}"
         return text + (f" (the solver raised {mpc._error})" if mpc._error else "")
+    if mpc.multi:  # every actuator at every step
+        d = mpc.model.pde.dimension if mpc.model.pde.domain is not None else None
+        q = q.reshape(-1, d) if d is not None else q.reshape(-1)
     B_slow = np.abs(mpc.model.input_vector(q)[:, mpc.model.slow])  # |B_n(q_i)|, (N, n_s)
     blind = np.flatnonzero(B_slow.max(axis=0) < 1e-9 * max(B_slow.max(), 1.0))
     hard = "input bounds (29c)" + (" and Δu limit (26)" if mpc.du_max is not None else "")

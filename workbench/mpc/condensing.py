@@ -152,14 +152,24 @@ class Prediction:
     Bd: np.ndarray
     a: np.ndarray
     state_gain: float
+    #: number of inputs m; with m > 1 ``K`` is (N, m, n), ``r`` (N, m, m), ``Bd``
+    #: (n, N, m), and every N of ``c`` and ``u`` above reads N m (step-major: entry
+    #: i m + j is input j at step i)
+    m: int = 1
 
     def predict(self, x0: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Predicted states, shape (n, N + 1), along the stabilized loop."""
-        n, N = self.K.shape[1], self.K.shape[0]
+        n, N = self.K.shape[-1], self.K.shape[0]
         if self.states is not None:
             return (self.states @ np.concatenate([x0, c])).reshape(N + 1, n).T
         x = np.empty((n, N + 1))
         x[:, 0] = x0
+        if self.m > 1:
+            cm = c.reshape(N, self.m)
+            for i in range(N):  # x_{i+1} = (Ã + B_i K_i) x_i + B_i c_i
+                xi = x[:, i]
+                x[:, i + 1] = self.a * xi + self.Bd[:, i] @ (self.K[i] @ xi + cm[i])
+            return x
         for i in range(N):  # x_{i+1} = (Ã + B_i K_i) x_i + B_i c_i
             xi = x[:, i]
             x[:, i + 1] = self.a * xi + self.Bd[:, i] * (self.K[i] @ xi + c[i])
@@ -198,6 +208,72 @@ def riccati(a, Bd, Qw, R, PN):
     return K, r, P
 
 
+def riccati_inputs(a, Bd, Qw, R, PN):
+    r""":func:`riccati` with m inputs: ``Bd`` (n, N, m), ``R`` (m, m) positive definite.
+
+    :math:`r_i = R + B_i^T P_{i+1} B_i` (m, m), :math:`K_i = -r_i^{-1} B_i^T P_{i+1}
+    \tilde A`, :math:`P_i = QW + \tilde A P_{i+1} \tilde A - K_i^T r_i K_i`, with the
+    last term written :math:`g r_i^{-1} g^T`, :math:`g = \tilde A P_{i+1} B_i`, and P
+    symmetrized each step. Returns ``K`` (N, m, n), ``r`` (N, m, m) and ``P0`` (n, n).
+    """
+    n, N, m = Bd.shape
+    P = np.diag(np.asarray(PN, dtype=float))
+    K = np.empty((N, m, n))
+    r = np.empty((N, m, m))
+    aa = np.outer(a, a)
+    for i in range(N - 1, -1, -1):
+        B = Bd[:, i, :]
+        PB = P @ B
+        ri = R + B.T @ PB
+        ri = 0.5 * (ri + ri.T)
+        r[i] = ri
+        g = a[:, None] * PB  # Ã^T P B, (n, m)
+        L = np.linalg.cholesky(ri)
+        s = np.linalg.solve(L, g.T)  # L^{-1} g^T, (m, n)
+        K[i] = -np.linalg.solve(L.T, s)  # -r^{-1} g^T
+        P = P * aa - s.T @ s
+        P = 0.5 * (P + P.T)
+        P[np.diag_indices(n)] += Qw
+    return K, r, P
+
+
+def prediction_inputs(a, Bd, n_unstable, Q, R, cost_weights, terminal, S) -> Prediction:
+    """:func:`prediction` with m inputs: ``Bd`` (n, N, m), ``R`` (m, m)."""
+    n, N, m = Bd.shape
+    Nc = N * m
+    if Q > 0:
+        K, r, P0 = riccati_inputs(a, Bd, Q * cost_weights, R, Q * terminal)
+    else:  # no state cost: stabilize with design weights, keep u^T R u explicit
+        K, _, _ = riccati_inputs(a, Bd, np.full(n, float(np.trace(R)) / m), R, np.zeros(n))
+        r, P0 = np.zeros((N, m, m)), np.zeros((n, n))
+    keep = 8 * (N + 1) * n * (n + Nc) <= STATE_MAP_BYTES
+    X = np.empty((N + 1, n, n + Nc)) if keep else np.empty((2, n, n + Nc))
+    X[0] = 0.0
+    X[0, :, :n] = np.eye(n)
+    U = np.empty((Nc, n + Nc))
+    point = np.empty((N, n + Nc)) if S is not None else None
+    a_col = a[:, None]
+    for k in range(N):
+        Xk, Xnext = (X[k], X[k + 1]) if keep else (X[k % 2], X[1 - k % 2])
+        Uk = U[k * m : (k + 1) * m]
+        np.matmul(K[k], Xk, out=Uk)
+        Uk[np.arange(m), n + k * m + np.arange(m)] += 1.0  # u_k = K_k x_k + c_k
+        np.multiply(a_col, Xk, out=Xnext)
+        Xnext += Bd[:, k, :] @ Uk
+        if S is not None:
+            np.matmul(S, Xnext, out=point[k])  # S x_{k+1}
+    states = X.reshape((N + 1) * n, n + Nc) if keep else None
+    X = X[N] if keep else X[N % 2]
+    gain = float(np.abs(states).sum(axis=1).max()) if keep else np.inf
+    slow = slice(0, n_unstable)
+    return Prediction(
+        K=K, r=r, P0=P0, Ux=U[:, :n], T=U[:, n:],
+        Fx=None if S is None else point[:, :n], H=None if S is None else point[:, n:],
+        Ex=X[slow, :n], E=X[slow, n:], states=states, Bd=Bd,
+        a=np.asarray(a, dtype=float), state_gain=gain, m=m,
+    )  # fmt: skip
+
+
 def prediction(
     a: np.ndarray,
     Bd: np.ndarray,
@@ -213,6 +289,8 @@ def prediction(
     ``cost_weights`` (n,) is 1 on the modes of the stage cost and 0 elsewhere,
     ``terminal`` (n,) the tail weights per unit of Q; ``S`` the point functional or None.
     """
+    if Bd.ndim == 3:
+        return prediction_inputs(a, Bd, n_unstable, Q, R, cost_weights, terminal, S)
     n, N = Bd.shape
     if Q > 0:
         K, r, P0 = riccati(a, Bd, Q * cost_weights, R, Q * terminal)

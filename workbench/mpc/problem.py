@@ -112,6 +112,10 @@ class MMPCSettings:
     du_weight: float
     du_max: float | None
     cost_modes: str
+    #: None: one actuator, scalar weights and bounds (the default path). An int m: m
+    #: actuators; then R and du_weight are (m, m) arrays, u_bounds a pair of m-tuples
+    #: (lows, highs), du_max an m-tuple or None.
+    n_inputs: int | None = None
 
 
 class _Result(NamedTuple):
@@ -183,6 +187,8 @@ class MMPCProblem:
         for name in ("Q", "R", "du_weight", "slack_weight", "slack_quadratic_weight"):
             setattr(self, name, getattr(settings, name))
         self.soft = math.isfinite(self.slack_weight)
+        self.multi = settings.n_inputs is not None
+        self.n_inputs = m = settings.n_inputs or 1
         n = model.n_modes
         self.cost_rows = slice(0, n) if self.cost_modes == "all" else model.slow  # the set I
         self.terminal = terminal_weights(model) if self.cost_modes == "all" else np.zeros(n)
@@ -198,9 +204,31 @@ class MMPCProblem:
         if formulation == "sparse":
             p["x0"] = cp.Parameter(n, name="x0", value=np.zeros(n))
             p["Q"] = cp.Parameter(nonneg=True, name="Q", value=self.Q)
-            p["R"] = cp.Parameter(nonneg=True, name="R", value=self.R)
-            p["du_weight"] = cp.Parameter(nonneg=True, name="du_weight", value=self.du_weight)
-        p["u_prev"] = cp.Parameter(name="u_prev", value=0.0)
+            if self.multi:  # the factors L of R = L L^T and P = L L^T
+                p["R_factor"] = cp.Parameter((m, m), name="R_factor", value=_factor(self.R))
+                p["du_weight_factor"] = cp.Parameter(
+                    (m, m), name="du_weight_factor", value=_factor(self.du_weight)
+                )
+            else:
+                p["R"] = cp.Parameter(nonneg=True, name="R", value=self.R)
+                p["du_weight"] = cp.Parameter(nonneg=True, name="du_weight", value=self.du_weight)
+        if self.multi:
+            p["u_prev"] = cp.Parameter(m, name="u_prev", value=np.zeros(m))
+            self.u_columns = {}
+            if self.u_bounds is not None:
+                for side, values in zip(("u_min", "u_max"), self.u_bounds, strict=True):
+                    idx = [j for j, v in enumerate(values) if math.isfinite(v)]
+                    if idx:
+                        self.u_columns[side] = idx
+                        p[side] = cp.Parameter(
+                            len(idx), name=side, value=np.array([values[j] for j in idx])
+                        )
+            if self.du_max is not None:
+                p["du_max"] = cp.Parameter(
+                    m, nonneg=True, name="du_max", value=np.array(self.du_max)
+                )
+        else:
+            p["u_prev"] = cp.Parameter(name="u_prev", value=0.0)
         if self.soft and self.x_bounds is not None:
             p["slack_weight"] = cp.Parameter(
                 nonneg=True, name="slack_weight", value=self.slack_weight
@@ -209,15 +237,19 @@ class MMPCProblem:
                 nonneg=True, name="slack_quadratic_weight", value=self.slack_quadratic_weight
             )
         for name, pair in (("u", self.u_bounds), ("x", self.x_bounds)):
+            if name == "u" and self.multi:
+                continue
             for side, value in zip(("min", "max"), pair or (), strict=False):
                 if math.isfinite(value):
                     p[f"{name}_{side}"] = cp.Parameter(name=f"{name}_{side}", value=value)
-        if self.du_max is not None:
+        if self.du_max is not None and not self.multi:
             p["du_max"] = cp.Parameter(nonneg=True, name="du_max", value=self.du_max)
         if formulation == "sparse":
             if self.x_bounds is not None:
                 p["S"] = cp.Parameter(n, name="S", value=self._S)
-            sparse = sparse_mmpc(model, horizon, p, self.cost_modes)
+            sparse = sparse_mmpc(
+                model, horizon, p, self.cost_modes, m, self.u_columns if self.multi else None
+            )
             self.problem, self.variables = sparse.problem, sparse.variables
             self.B_blocks, self.block_slices = sparse.B_blocks, sparse.block_slices
             self.point_constraints = sparse.point_constraints
@@ -256,9 +288,12 @@ class MMPCProblem:
         start = time.perf_counter()
         x0 = self._check_x0(x0)
         q, key = self._check_positions(positions)
-        u_prev = check.real_number("u_prev", u_prev)
-        if not math.isfinite(u_prev):
-            raise ValueError(f"u_prev must be finite, got {u_prev!r}")
+        if self.multi:
+            u_prev = checks.inputs(self, u_prev)
+        else:
+            u_prev = check.real_number("u_prev", u_prev)
+            if not math.isfinite(u_prev):
+                raise ValueError(f"u_prev must be finite, got {u_prev!r}")
         if not isinstance(fast, bool | np.bool_):
             raise TypeError(f"fast must be True or False, got {fast!r}")
         if fast and self.formulation != "condensed":
@@ -306,7 +341,11 @@ class MMPCProblem:
         state's scale :func:`problem_scale`, and its cost recomputed.
         """
         s = solver_scale(self._scale(x0, u_prev), self._bounds())
-        if self.formulation == "sparse":
+        if self.formulation == "sparse" and self.multi:
+            Bd, nb = self._input_map(q), len(self.block_slices)
+            for i, Bk in enumerate(self.B_blocks):
+                Bk.value = Bd[:, self.block_slices[i % nb], i // nb]
+        elif self.formulation == "sparse":
             Bd = self.model.B(q)
             for b, Bk in zip(self.block_slices, self.B_blocks, strict=True):
                 Bk.value = Bd[:, b]
@@ -346,6 +385,8 @@ class MMPCProblem:
             c = np.array(self.variables["c"].value, dtype=float)
             u = data.pred.Ux @ x0 + data.pred.T @ c
             x = data.pred.predict(x0, c)
+            if self.multi:
+                u = u.reshape(self.horizon, self.n_inputs)
         return self._plan_check(
             _Result(status, u, x, slack, self._plan_cost(u, x, slack, u_prev), solver_time),
             x0, q, u_prev, self._size(x0, u_prev),
@@ -363,9 +404,11 @@ class MMPCProblem:
         for name, pair in (("u", self.u_bounds), ("x", self.x_bounds)):
             for side, value in zip(("min", "max"), pair or (), strict=False):
                 if f"{name}_{side}" in p:
+                    if name == "u" and self.multi:
+                        value = np.array(value)[self.u_columns[f"u_{side}"]]
                     p[f"{name}_{side}"].value = value / s
         if "du_max" in p:
-            p["du_max"].value = self.du_max / s
+            p["du_max"].value = np.divide(self.du_max, s)
 
     def _unscale(self, x0, u_prev, s: float, values) -> None:
         """After a scaled solve: the parameters, variables, multipliers and value of
@@ -399,8 +442,14 @@ class MMPCProblem:
         N = self.horizon
         xc = x[self.cost_rows, :N]
         stage = float(np.sum(xc * xc)) + float(self.terminal @ (x[:, N] * x[:, N]))
-        du = np.diff(u, prepend=u_prev, append=0.0)
-        cost = self.Q * stage + self.R * float(u @ u) + self.du_weight * float(du @ du)
+        if self.multi:
+            m = self.n_inputs
+            du = np.diff(u, axis=0, prepend=np.reshape(u_prev, (1, m)), append=np.zeros((1, m)))
+            cost = self.Q * stage + float(np.einsum("ij,jk,ik->", u, self.R, u))
+            cost += float(np.einsum("ij,jk,ik->", du, self.du_weight, du))
+        else:
+            du = np.diff(u, prepend=u_prev, append=0.0)
+            cost = self.Q * stage + self.R * float(u @ u) + self.du_weight * float(du @ du)
         if self.soft and self.x_bounds is not None:
             cost += self.slack_weight * float(slack.sum())
             cost += self.slack_quadratic_weight * float(slack @ slack)
@@ -449,10 +498,11 @@ class MMPCProblem:
         # capped QP whose slack is zero is also optimal for ρ (any weight above the point
         # constraint's multiplier gives the same plan: the penalty is exact), so such a
         # plan is kept only with a zero slack.
-        heavy = data.soft and bool((f[N:] > WEIGHT_CAP).any())
+        Nc = data.Nc  # the unknowns c: N m
+        heavy = data.soft and bool((f[Nc:] > WEIGHT_CAP).any())
         if heavy:
             f = f.copy()
-            f[N:] = np.minimum(f[N:], WEIGHT_CAP)
+            f[Nc:] = np.minimum(f[Nc:], WEIGHT_CAP)
         if entry.get("daqp") is None:
             entry["daqp"] = DaqpPath(data, self.solver_opts if self.solver == "DAQP" else None)
         z, lam, flag, solver_time, lo, hi = entry["daqp"].solve(f, bl, bu)
@@ -466,17 +516,19 @@ class MMPCProblem:
             # DAQP leaves a slack it never moved off zero at round-off (2.6e-26 against a
             # plan of 20, seen in the paper's loop): such a slack is set to its bound 0
             # here, and the check below decides whether the plan so set is optimal.
-            size = max(1.0, float(np.abs(z[:N]).max()))
-            z[N:][np.abs(z[N:]) <= SLACK_ROUNDOFF * size] = 0.0
+            size = max(1.0, float(np.abs(z[:Nc]).max()))
+            z[Nc:][np.abs(z[Nc:]) <= SLACK_ROUNDOFF * size] = 0.0
         nz = data.nz
         Hz, Az, Tc = data.products(z)  # a non-finite number fails the check
         rows = np.concatenate([z, Az])
         ATlam = data.transposed_product(lam[nz:])
-        c = z[:N] * s
-        slack = np.maximum(z[N:], 0.0) * s if data.soft else np.zeros(N)
+        c = z[:Nc] * s
+        slack = np.maximum(z[Nc:], 0.0) * s if data.soft else np.zeros(N)
         pred = data.pred
         u = pred.Ux @ x0
         u += Tc * s
+        if self.multi:
+            u = u.reshape(N, self.n_inputs)
         cost = data.plan_cost(x0, c, slack, u, u_prev)  # from the plan, no cancellation
         scaled_cost = cost / (s * s)
         if not certify(data.H, f, data.A, lo, hi, z, lam, scaled_cost, Hz, rows, ATlam).ok:
@@ -572,7 +624,10 @@ class MMPCProblem:
             raise ValueError("condensed_qp needs formulation='condensed'")
         x0 = self._check_x0(x0)
         q, key = self._check_positions(positions)
-        u_prev = check.finite("u_prev", check.real_number("u_prev", u_prev))
+        if self.multi:
+            u_prev = checks.inputs(self, u_prev)
+        else:
+            u_prev = check.finite("u_prev", check.real_number("u_prev", u_prev))
         return self._path(q, key)["data"].qp(x0, u_prev, self._bounds())
 
     def update(
@@ -594,6 +649,11 @@ class MMPCProblem:
         cached condensed data (the feedback and the Hessian depend on them).
         """
         p, new = self.parameters, {}
+        if self.multi and any(v is not None for v in (R, du_weight, u_bounds, du_max)):
+            raise ValueError(
+                "R, du_weight, u_bounds, du_max: update() changes them only for one "
+                "actuator (n_inputs=None); build a new problem for several"
+            )
         checks = {
             "Q": (Q, check.nonnegative), "R": (R, check.positive),
             "du_weight": (du_weight, check.nonnegative),
@@ -657,8 +717,24 @@ class MMPCProblem:
     def _size(self, x0, u_prev: float) -> float:
         """:func:`state_size` of this solve (``u_prev`` counts only where it enters (26):
         with a Δu weight or limit)."""
+        if self.multi:
+            du_terms = bool(np.any(self.du_weight)) or self.du_max is not None
+            u_prev = float(np.abs(u_prev).max()) if du_terms else 0.0
+            u_bounds = None
+            if self.u_bounds is not None:  # the bound farthest from 0 on each side
+                u_bounds = (max(self.u_bounds[0]), min(self.u_bounds[1]))
+            return state_size(x0, u_prev, u_bounds, self.x_bounds)
         du_terms = self.du_weight > 0 or self.du_max is not None
         return state_size(x0, u_prev if du_terms else 0.0, self.u_bounds, self.x_bounds)
+
+    def _input_map(self, q: np.ndarray) -> np.ndarray:
+        r"""The input map :math:`\tilde B(q_i)` along the path: (n, N) for one actuator
+        (``n_inputs=None``), else (n, N, m), column j of step i actuator j's vector."""
+        if not self.multi:
+            return self.model.B(q)
+        N, m, n = self.horizon, self.n_inputs, self.model.n_modes
+        flat = q.reshape(N * m, -1) if q.ndim == 3 else q.reshape(N * m)
+        return self.model.B(flat).reshape(n, N, m)
 
     def _scale(self, x0, u_prev: float) -> float:
         """:func:`problem_scale` of this solve."""
@@ -726,10 +802,17 @@ def solver_scale(state_scale: float, bounds: dict) -> float:
     early). What is left of the floors (a state far below the bounds) the cross-check
     of :meth:`MMPCProblem._checked` catches.
     """
-    sizes = [abs(v) for v in (*(bounds["u_bounds"] or ()), *(bounds["x_bounds"] or ()))]
+    u_bounds = np.ravel(bounds["u_bounds"]) if bounds["u_bounds"] is not None else ()
+    sizes = [abs(v) for v in (*u_bounds, *(bounds["x_bounds"] or ()))]
     if bounds["du_max"] is not None:
-        sizes.append(bounds["du_max"])
+        sizes.append(float(np.max(bounds["du_max"])))
     return _power_of_two(max([state_scale] + [v for v in sizes if v < math.inf]))
+
+
+def _factor(W: np.ndarray) -> np.ndarray:
+    """L with W = L L^T (zero for W = 0: no Δu weight)."""
+    W = np.asarray(W, dtype=float)
+    return np.linalg.cholesky(W) if W.any() else np.zeros_like(W)
 
 
 def _power_of_two(size: float) -> float:

@@ -36,7 +36,9 @@ class MMPCSolution:
     Attributes
     ----------
     u : ndarray, shape (N,), or None
-        Planned inputs :math:`u(\iota + i|\iota)`, :math:`i = 0 \dots N-1`.
+        Planned inputs :math:`u(\iota + i|\iota)`, :math:`i = 0 \dots N-1`; with
+        ``n_inputs=m`` shape (N, m), row i the inputs of step i (``first_input`` then is
+        the row :math:`u(\iota|\iota) \in \mathbb{R}^m`).
     x : ndarray, shape (n, N + 1), or None
         Predicted modal states, column :math:`i` at step :math:`i`; column 0 is ``x0``.
     slack : ndarray, shape (N,), or None
@@ -115,7 +117,7 @@ class MMPCSolution:
     def first_input(self) -> float:
         r"""The move :math:`u(\iota|\iota)` to apply. Raises if the plan was not solved."""
         self.raise_for_status()
-        return float(self.u[0])
+        return float(self.u[0]) if self.u.ndim == 1 else self.u[0].copy()
 
     def raise_for_status(self) -> MMPCSolution:
         """Return ``self`` if ``ok``; raise :class:`InfeasibleError` or :class:`SolveError`."""

@@ -51,24 +51,29 @@ def blocks(horizon: int, n_modes: int) -> list[slice]:
     return [slice(k, min(k + size, horizon)) for k in range(0, horizon, size)]
 
 
-def input_bounds(p: dict, u) -> list[cp.Constraint]:
-    """(29c) hard input bounds on the expression u, each side where ``p`` holds it."""
+def input_bounds(p: dict, u, columns: Mapping | None = None) -> list[cp.Constraint]:
+    """(29c) hard input bounds on the expression u, each side where ``p`` holds it.
+
+    With m inputs ``u`` is (N, m) and ``columns`` maps ``"u_min"``, ``"u_max"`` to the
+    inputs whose side is finite (the parameter holds those inputs' bounds).
+    """
     out = []
-    if "u_min" in p:
-        out.append(p["u_min"] <= u)  # (29c)
-    if "u_max" in p:
-        out.append(u <= p["u_max"])  # (29c)
+    for name in ("u_min", "u_max"):
+        if name not in p:
+            continue
+        v = u if columns is None else u[:, columns[name]]
+        out.append(p[name] <= v if name == "u_min" else v <= p[name])  # (29c)
     return out
 
 
 def rate_limit(p: dict, du) -> list[cp.Constraint]:
-    """The optional Δu limit of (26) on the expression Δu."""
+    """The optional Δu limit of (26) on the expression Δu (per input: (N + 1, m))."""
     return [cp.abs(du) <= p["du_max"]] if "du_max" in p else []  # (26): |Δu_i| <= Δu_max
 
 
-def input_constraints(p: dict, u, du) -> list[cp.Constraint]:
+def input_constraints(p: dict, u, du, columns: Mapping | None = None) -> list[cp.Constraint]:
     """(29c) hard input bounds and the optional Δu limit of (26) on the expressions u, Δu."""
-    return input_bounds(p, u) + rate_limit(p, du)
+    return input_bounds(p, u, columns) + rate_limit(p, du)
 
 
 class PointConstraints(NamedTuple):
@@ -126,6 +131,8 @@ def sparse_mmpc(
     horizon: int,
     parameters: Mapping[str, cp.Parameter],
     cost_modes: str = "all",
+    n_inputs: int = 1,
+    columns: Mapping | None = None,
 ) -> SparseMMPC:
     r"""The sparse modal MPC problem (26), (28), (29a)–(29f), as the paper prints it.
 
@@ -182,11 +189,18 @@ def sparse_mmpc(
         constraint; ``slack_weight`` and ``slack_quadratic_weight`` to soften it. Not
         changed: the returned ``parameters`` add the blocks of :math:`\tilde B(q_i)`.
     cost_modes : {"all", "slow"}
+    n_inputs : int
+        :math:`m`, with ``columns``.
+    columns : mapping, optional
+        Given: the problem with :math:`m` inputs of :func:`sparse_mmpc_inputs` (also for
+        :math:`m = 1`), and the inputs each of ``u_min``, ``u_max`` bounds.
 
     Returns
     -------
     SparseMMPC
     """
+    if columns is not None:
+        return sparse_mmpc_inputs(model, horizon, parameters, cost_modes, n_inputs, columns)
     N, p = horizon, dict(parameters)
     n, slow, fast = model.n_modes, model.slow, model.fast
     cost_rows = slice(0, n) if cost_modes == "all" else slow  # the set I
@@ -237,6 +251,120 @@ def sparse_mmpc(
         if point.epsilon is not None:
             variables["epsilon"] = point.epsilon
     # (29f): x_us(N) = 0, the unstable modes vanish at the end of the horizon
+    c["29f"] = [x[slow, N] == 0] if model.n_unstable else []
+    c = {tag: group for tag, group in c.items() if group}
+    problem = cp.Problem(cp.Minimize(objective), [row for group in c.values() for row in group])
+    return SparseMMPC(problem, variables, p, B_blocks, block_slices, rows, c)
+
+
+def sparse_mmpc_inputs(
+    model: ModalModel,
+    horizon: int,
+    parameters: Mapping[str, cp.Parameter],
+    cost_modes: str,
+    n_inputs: int,
+    columns: Mapping,
+) -> SparseMMPC:
+    r"""The sparse modal MPC with :math:`m` actuators, each its own input.
+
+    Actuator :math:`j` stands at :math:`q_i^j` during step :math:`i`; the inputs are
+    :math:`u_i = (u_i^1, \dots, u_i^m) \in \mathbb{R}^m` and the input map is
+    :math:`\tilde B(q_i) = (\tilde B(q_i^1), \dots, \tilde B(q_i^m)) \in
+    \mathbb{R}^{n \times m}`. :math:`R, P \in \mathbb{R}^{m \times m}` are positive
+    definite (a number :math:`r` stands for :math:`r I`); bounds and the Δu limit hold
+    per input:
+
+    .. math::
+
+        \begin{aligned}
+        \min_{x,\,u,\,\epsilon}\quad
+          & \sum_{i=0}^{N-1} \Big[ Q \sum_{n \in \mathcal{I}} x_{n,i}^2 + u_i^T R\, u_i \Big]
+            + Q\, x_N^T P_f\, x_N
+            + \sum_{i=0}^{N} \Delta u_i^T P\, \Delta u_i
+            + \sum_{i=1}^{N} \big(\rho\, \epsilon_i + \sigma \epsilon_i^2\big)
+            && \text{(25), (26), (28)} \\
+        \text{s.t.}\quad
+          & x_0 = x(\iota) && \\
+          & x_{i+1} = \tilde{A} x_i + \sum_{j=1}^{m} \tilde{B}(q_i^j)\, u_i^j
+            = \tilde A x_i + \tilde B(q_i)\, u_i,
+            \quad i = 0, \dots, N-1 && \text{(29a)–(29b)} \\
+          & \Delta u_i = u_i - u_{i-1},\ u_{-1} = u_{prev} \in \mathbb{R}^m,\ u_N = 0,
+            \quad i = 0, \dots, N && \text{(25)} \\
+          & u_{min}^j \le u_i^j \le u_{max}^j, \quad i = 0, \dots, N-1,\ j = 1 \dots m
+            && \text{(29c)} \\
+          & |\Delta u_i^j| \le \Delta u_{max}^j, \quad i = 0, \dots, N,\ j = 1 \dots m
+            && \text{(26)} \\
+          & \tilde{S} x_i \le x^{max} + \epsilon_i,\quad
+            -\tilde{S} x_i \le -x^{min} + \epsilon_i, \quad \epsilon_i \ge 0,
+            \quad i = 1, \dots, N && \text{(29d)–(29e)} \\
+          & x_{s,N} = 0 && \text{(29f)}
+        \end{aligned}
+
+    The slacks are those of one actuator: one per step. ``parameters`` hold ``R_factor``
+    and ``du_weight_factor``, the factors :math:`L` with :math:`R = L L^T`
+    (:math:`u_i^T R u_i = \|L^T u_i\|^2`, DPP); ``u_prev`` (m,), ``u_min``/``u_max`` the
+    finite sides of the inputs ``columns["u_min"]``/``columns["u_max"]``, ``du_max`` (m,).
+    The input blocks of :math:`\tilde B` are ``B{j}`` (or ``B{j}_{k}`` for long horizons).
+    """
+    N, p, m = horizon, dict(parameters), n_inputs
+    n, slow, fast = model.n_modes, model.slow, model.fast
+    cost_rows = slice(0, n) if cost_modes == "all" else slow  # the set I
+    x = cp.Variable((n, N + 1), name="x")  # x(ι+i|ι), i = 0..N
+    u = cp.Variable((N, m), name="u")  # u(ι+i|ι), row i, i = 0..N-1
+    du = cp.Variable((N + 1, m), name="du")  # Δu(ι+i|ι), i = 0..N
+    variables = {"x": x, "u": u, "du": du}
+    block_slices = blocks(N, n)
+    one = len(block_slices) == 1
+    B_blocks = [  # input j, steps b: B_blocks[j * len(block_slices) + k]
+        cp.Parameter(
+            (n, b.stop - b.start), name=f"B{j}" if one else f"B{j}_{k}",
+            value=np.zeros((n, b.stop - b.start)),
+        )
+        for j in range(m)
+        for k, b in enumerate(block_slices)
+    ]  # fmt: skip
+    for Bk in B_blocks:
+        p[Bk.name()] = Bk
+    Q, L_R, L_P = p["Q"], p["R_factor"], p["du_weight_factor"]
+
+    # (25), (26), (28): stage cost on the modes I, exact tail, u_i^T R u_i, Δu_i^T P Δu_i
+    stage = cp.sum_squares(x[cost_rows, :N])
+    if cost_modes == "all":
+        w_f = np.sqrt(terminal_weights(model)[fast])
+        stage = stage + cp.sum_squares(cp.multiply(w_f, x[fast, N]))
+    objective = Q * stage + cp.sum_squares(u @ L_R) + cp.sum_squares(du @ L_P)
+
+    c: dict[str, list[cp.Constraint]] = {}
+    c["initial"] = [x[:, 0] == p["x0"]]  # x_0 = x(ι)
+    # (29a)-(29b): x_{i+1} = Ã x_i + Σ_j B̃(q_i^j) u_i^j, i = 0..N-1
+    A = np.diag(model.A)
+    nb = len(block_slices)
+    c["29a-29b"] = [
+        x[:, b.start + 1 : b.stop + 1]
+        == A @ x[:, b.start : b.stop]
+        + sum(
+            cp.multiply(
+                B_blocks[j * nb + k], cp.reshape(u[b, j], (1, b.stop - b.start), order="C")
+            )
+            for j in range(m)
+        )
+        for k, b in enumerate(block_slices)
+    ]
+    # (25): Δu_i = u_i - u_{i-1}, with u_{-1} = u_prev and u_N = 0
+    u_prev = cp.reshape(p["u_prev"], (1, m), order="C")
+    c["25"] = [du == cp.vstack([u, np.zeros((1, m))]) - cp.vstack([u_prev, u])]
+    # (29c) and (26), per input: u_min^j <= u_i^j <= u_max^j, |Δu_i^j| <= Δu_max^j
+    c["29c"], c["26"] = input_bounds(p, u, columns), rate_limit(p, du)
+    # (29d)-(29e): S x_i <= x_max + ε_i, -S x_i <= -x_min + ε_i, i = 1..N
+    rows: list[cp.Constraint] = []
+    if "S" in p:
+        point = point_constraints(p, N, p["S"] @ x[:, 1:])
+        rows = point.rows
+        c.update(point.tags)
+        objective = objective + point.penalty
+        if point.epsilon is not None:
+            variables["epsilon"] = point.epsilon
+    # (29f): x_us(N) = 0
     c["29f"] = [x[slow, N] == 0] if model.n_unstable else []
     c = {tag: group for tag, group in c.items() if group}
     problem = cp.Problem(cp.Minimize(objective), [row for group in c.values() for row in group])
