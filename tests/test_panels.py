@@ -10,6 +10,7 @@ of the panel. Tests whose claim is a number skip rasterizing the figures to PNG
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
 
 import ipywidgets as W
@@ -550,3 +551,70 @@ def test_the_sweep_panel_draws_clear_maps_with_one_number_format():
     cells = [t.get_text() for ax in p.figures[0].axes for t in ax.texts]
     assert len(cells) == len(df)
     assert all(re.fullmatch(r"\d{1,3}(,\d{3})*", c) for c in cells), cells
+
+
+# -- 03: the plan figure redraws by blitting, pixel for pixel what a full draw gives -------
+def _pixels(png: bytes) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"))
+
+
+def test_the_plan_figure_blits_what_a_full_draw_shows():
+    """The MPC panel's :class:`PlanFigure` draws its lines and top title onto a cached
+    background when nothing else changed. After each update of a sequence (weights that
+    move the plan but not the limits, bounds and a horizon that change the limits, the
+    ticks and the legend, a new actuator position that changes the title), its PNG must
+    equal, pixel for pixel, that of a new figure drawn in full with the same plan, and
+    match matplotlib's own ``savefig`` of the figure but where a line crosses a spine
+    (``savefig`` interleaves the lines below the spines, by z-order)."""
+    p = panels.mpc_panel()
+    drawing = p.figures[0].panel_png.__self__
+    steps = [
+        {},
+        {"R": 0.0105},
+        {"R": 0.01},
+        {"Q": 120.0},
+        {"u_bounds": (-12.0, 12.0)},  # the input axis's limits change
+        {"u_bounds": (-12.0, 11.5)},
+        {"x_bounds": (-1.5, 2.5)},
+        {"position": 0.3},  # the title changes
+        {"horizon": 30},  # the time axes, the ticks and the legend's labels change
+        {"R": 0.02},
+        {"eta": 1.9},
+    ]
+    for values in steps:
+        p.set(**values)
+        assert p.error is None, p.error
+        blitted = _pixels(p._png[0])
+        fresh = panels.PlanFigure()
+        fresh.update(p.result, p.cache.mpc.model, title=drawing.ax_u.title.get_text())
+        assert fresh.full_draws == 0
+        full = _pixels(panels.figure_png(fresh.fig))
+        assert fresh.full_draws == 1 and fresh.blits == 0
+        assert blitted.shape == full.shape
+        assert np.array_equal(blitted, full), (values, int((blitted != full).any(-1).sum()))
+
+        buf = io.BytesIO()
+        fresh.fig.savefig(buf, format="png", dpi=panels.DPI)  # everything, in z-order
+        saved = _pixels(buf.getvalue())
+        differ = (saved != blitted).any(-1)
+        assert differ.mean() < 1e-3, (values, int(differ.sum()))
+    assert drawing.blits >= 3 and drawing.full_draws >= 4, (drawing.blits, drawing.full_draws)
+
+
+def test_the_plan_figure_redraws_in_full_after_any_other_change(mpc):
+    """A change of an artist that is not blitted (an axis label here) marks the figure
+    stale: the next PNG is a full draw and shows it, never the cached background."""
+    drawing = mpc.figures[0].panel_png.__self__
+    before = panels.figure_png(mpc.figures[0])
+    full, blits = drawing.full_draws, drawing.blits
+    assert panels.figure_png(mpc.figures[0]) == before and drawing.blits == blits + 1
+    label = drawing.ax_p.get_xlabel()
+    drawing.ax_p.set_xlabel("another label")
+    try:
+        assert panels.figure_png(mpc.figures[0]) != before
+        assert drawing.full_draws == full + 1
+    finally:
+        drawing.ax_p.set_xlabel(label)
+    assert panels.figure_png(mpc.figures[0]) == before

@@ -10,7 +10,9 @@ import math
 from functools import lru_cache
 
 import ipywidgets as W
+import matplotlib as mpl
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from workbench.core import paper
@@ -20,7 +22,15 @@ from workbench.dmoc.build import build_dmoc
 from workbench.modal.galerkin import modal_model
 from workbench.modal.pde import ReactionDiffusion
 from workbench.mpc.build import DEFAULT_SLACK_QUADRATIC_WEIGHT, build_mmpc
-from workbench.panels.panel import Panel, float_slider, int_slider, log_slider, range_slider
+from workbench.panels.panel import (
+    DPI,
+    Panel,
+    float_slider,
+    int_slider,
+    log_slider,
+    range_slider,
+    rgba_png,
+)
 from workbench.plant.convergence import open_loop_study
 from workbench.plots import dmoc as dmoc_plots
 from workbench.plots import galerkin as galerkin_plots
@@ -166,14 +176,23 @@ class PlanFigure:
     :math:`x(\zeta, t_i)` at five times of the horizon, each labelled with its time in
     the legend, the actuator dotted. Everything is dimensionless, as in the paper.
 
-    The axes and lines are made once; :meth:`update` only changes their data, so a
-    slider redraw costs the rendering alone (no new axes and ticks). It only reads an
-    :class:`~workbench.mpc.MMPCSolution` and reconstructs profiles with
-    :meth:`~workbench.modal.galerkin.ModalModel.profile`.
+    The axes and lines are made once; :meth:`update` only changes their data. The
+    figure is made at the panels' :data:`~workbench.panels.DPI` on its own Agg canvas,
+    and :meth:`png` (what :func:`~workbench.panels.figure_png` calls for it) redraws by
+    blitting: the lines and the top title are *animated* artists, drawn onto a cached
+    image of everything else (axes, ticks, labels, legends: the text, which is most of a
+    redraw's cost). The cache is redrawn in full when anything else changed: the axes'
+    limits, the legend's labels, any change of another artist (matplotlib's ``stale``
+    flag). The time axes span the horizon and the value axes end on ticks (matplotlib's
+    ``round_numbers``), so that the limits, and with them the ticks, stay put while a
+    weight or a bound slider moves the plan a little. ``fig.savefig`` still draws
+    everything. It only reads an :class:`~workbench.mpc.MMPCSolution` and reconstructs
+    profiles with :meth:`~workbench.modal.galerkin.ModalModel.profile`.
     """
 
-    def __init__(self, figsize=(8, 5.6)) -> None:
-        self.fig = fig = Figure(figsize=figsize)
+    def __init__(self, figsize=(8, 5.6), dpi: float = DPI) -> None:
+        self.fig = fig = Figure(figsize=figsize, dpi=dpi)
+        FigureCanvasAgg(fig)  # the figure's own canvas: its renderer and text caches stay
         fig.subplots_adjust(left=0.09, right=0.76, top=0.93, bottom=0.09, hspace=0.75)
         self.ax_u, self.ax_x, self.ax_p = fig.subplots(3, 1)
         self._u = self.ax_u.stairs([0.0], [0.0, 1.0], baseline=None, label="planned u")
@@ -197,9 +216,25 @@ class PlanFigure:
         for ax in (self.ax_u, self.ax_x):
             ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
         self.ax_p.set(xlabel=r"position $\zeta$ on the bar", ylabel=r"$x(\zeta, t_i)$")
+        self.ax_p.set_title("predicted profiles at five times of the horizon")
         self.ax_u.set_xlabel("prediction time t")
         self.ax_x.set_xlabel("prediction time t")
         fig.text(0.01, 0.005, "all quantities dimensionless", fontsize="small", color="0.4")
+        #: what :meth:`png` draws onto the cached background, by axes, in this order
+        self._dynamic = [
+            (self.ax_u, [self._u, *self._u_bounds, self.ax_u.title]),
+            (self.ax_x, [self._value, *self._x_bounds, self._slack]),
+            (self.ax_p, [*self._profiles, self._actuator]),
+        ]
+        for _, artists in self._dynamic:
+            for artist in artists:
+                artist.set_animated(True)
+        self._labels = None
+        self._background = None
+        self._limits = None
+        fig.panel_png = self.png  # what figure_png calls for this figure
+        #: how many :meth:`png` calls drew the whole figure, and how many blitted
+        self.full_draws = self.blits = 0
 
     def update(self, sol, model, title: str | None = None) -> Figure:
         """Draw the plan ``sol`` of the MPC on ``model``; returns the figure."""
@@ -208,7 +243,8 @@ class PlanFigure:
         for line, b in zip(self._u_bounds, sol.u_bounds or (math.nan,) * 2, strict=True):
             line.set_ydata([b, b])
             line.set_visible(math.isfinite(b))
-        self.ax_u.set_title(title or "MMPC plan over the horizon")
+        # set_text, not set_title: that also moves the side titles, which are not animated
+        self.ax_u.title.set_text(title or "MMPC plan over the horizon")
         cv = sol.constraint_value
         self._value.set_data(t, cv if cv is not None else np.full(t.size, np.nan))
         for line, b in zip(self._x_bounds, sol.x_bounds or (math.nan,) * 2, strict=True):
@@ -218,16 +254,61 @@ class PlanFigure:
         z = np.linspace(0.0, model.pde.length, 101)
         idx = np.linspace(0, sol.positions.size, 5).round().astype(int)
         profiles = model.profile(sol.x[:, idx], z)
-        for k, line in enumerate(self._profiles):
+        labels = [f"t = {t[idx[k]]:.2g}" for k in range(len(self._profiles))]
+        for line, label, k in zip(self._profiles, labels, range(len(labels)), strict=True):
             line.set_data(z, profiles[:, k])
-            line.set_label(f"t = {t[idx[k]]:.2g}")
+            line.set_label(label)
         self._actuator.set_xdata([sol.positions[0]] * 2)
-        self.ax_p.set_title("predicted profiles at five times of the horizon")
-        self.ax_p.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
-        for ax in (self.ax_u, self.ax_x, self.ax_p):
+        if labels != self._labels:  # a new legend only when its labels change
+            self.ax_p.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+            self._labels = labels
+        x_limits = [(float(t[0]), float(t[-1]))] * 2 + [(0.0, float(model.pde.length))]
+        for ax, (lo, hi) in zip((self.ax_u, self.ax_x, self.ax_p), x_limits, strict=True):
+            if ax.get_xlim() != (lo, hi):
+                ax.set_xlim(lo, hi)
             ax.relim()
-            ax.autoscale_view()
+            lo, hi = _round_limits(ax)
+            if ax.get_ylim() != (lo, hi):
+                ax.set_ylim(lo, hi)
         return self.fig
+
+    def png(self) -> bytes:
+        """The figure as PNG bytes at its own dpi, by blitting when the background holds."""
+        canvas = self.fig.canvas
+        limits = [(ax.get_xlim(), ax.get_ylim()) for ax, _ in self._dynamic]
+        if self._background is None or self.fig.stale or limits != self._limits:
+            canvas.draw()  # everything but the animated artists
+            self._background = canvas.copy_from_bbox(self.fig.bbox)
+            self._limits = limits
+            self.full_draws += 1
+        else:
+            canvas.restore_region(self._background)
+            self.blits += 1
+        for ax, artists in self._dynamic:
+            for artist in artists:
+                ax.draw_artist(artist)
+        return rgba_png(canvas.buffer_rgba())
+
+    def invalidate(self) -> None:
+        """Make the next :meth:`png` draw the whole figure."""
+        self._background = None
+
+
+def _round_limits(ax) -> tuple[float, float]:
+    """The y limits that autoscaling with matplotlib's ``round_numbers`` gives ``ax``.
+
+    Computed without setting them (which would mark the figure stale): the data limits
+    widened by the axes' margin, then out to the nearest major ticks.
+    """
+    lo, hi = ax.dataLim.intervaly
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        lo, hi = 0.0, 1.0
+    margin = ax.margins()[1] * (hi - lo)
+    locator = ax.yaxis.get_major_locator()
+    lo, hi = locator.nonsingular(lo - margin, hi + margin)
+    with mpl.rc_context({"axes.autolimit_mode": "round_numbers"}):
+        lo, hi = locator.view_limits(lo, hi)
+    return float(lo), float(hi)
 
 
 class _MPCCache:

@@ -286,9 +286,29 @@ PNG_COMPRESS_LEVEL = 1
 
 def figure_png(fig: Figure, dpi: int = DPI) -> bytes:
     """The figure as PNG bytes, by default at :data:`DPI` (twice the display density),
-    compressed at :data:`PNG_COMPRESS_LEVEL`."""
+    compressed at :data:`PNG_COMPRESS_LEVEL`.
+
+    A figure that renders itself (a ``panel_png()`` method on the figure, as the
+    :class:`~workbench.panels.PlanFigure`'s has: it blits) is asked to, at its own dpi.
+    """
+    render = getattr(fig, "panel_png", None)
+    if render is not None and dpi == fig.dpi:
+        return render()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    return buf.getvalue()
+
+
+def rgba_png(rgba) -> bytes:
+    """An RGBA image (an ``(h, w, 4)`` uint8 buffer, as an Agg canvas's ``buffer_rgba()``)
+    as PNG bytes, compressed at :data:`PNG_COMPRESS_LEVEL`."""
+    from PIL import Image
+
+    rgba = np.asarray(rgba)
+    height, width = rgba.shape[:2]
+    img = Image.frombuffer("RGBA", (width, height), rgba, "raw", "RGBA", 0, 1)
+    buf = io.BytesIO()
+    img.save(buf, format="png", compress_level=PNG_COMPRESS_LEVEL)
     return buf.getvalue()
 
 
@@ -438,5 +458,6 @@ __all__ = [
     "display_width",
     "on_grid",
     "readout_html",
+    "rgba_png",
     "stack_png",
 ]
