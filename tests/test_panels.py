@@ -618,3 +618,15 @@ def test_the_plan_figure_redraws_in_full_after_any_other_change(mpc):
     finally:
         drawing.ax_p.set_xlabel(label)
     assert panels.figure_png(mpc.figures[0]) == before
+
+
+def test_rgba_png_is_lossless():
+    from PIL import Image
+
+    rng = np.random.default_rng(23)
+    rgba = rng.integers(0, 256, size=(7, 5, 4), dtype=np.uint8)
+    png = panels.panel.rgba_png(rgba)
+    assert png_size(png) == (5, 7)
+    img = Image.open(io.BytesIO(png))
+    assert img.mode == "RGBA"
+    assert np.array_equal(np.asarray(img), rgba)

@@ -43,7 +43,9 @@ import base64
 import html
 import io
 import math
+import struct
 import time
+import zlib
 from collections.abc import Callable, Mapping
 from contextlib import contextmanager
 
@@ -301,15 +303,29 @@ def figure_png(fig: Figure, dpi: int = DPI) -> bytes:
 
 def rgba_png(rgba) -> bytes:
     """An RGBA image (an ``(h, w, 4)`` uint8 buffer, as an Agg canvas's ``buffer_rgba()``)
-    as PNG bytes, compressed at :data:`PNG_COMPRESS_LEVEL`."""
-    from PIL import Image
+    as PNG bytes: no row filter, zlib at :data:`PNG_COMPRESS_LEVEL`.
 
-    rgba = np.asarray(rgba)
-    height, width = rgba.shape[:2]
-    img = Image.frombuffer("RGBA", (width, height), rgba, "raw", "RGBA", 0, 1)
-    buf = io.BytesIO()
-    img.save(buf, format="png", compress_level=PNG_COMPRESS_LEVEL)
-    return buf.getvalue()
+    Written here with :mod:`zlib` rather than Pillow: Pillow's encoder filters every
+    row (about three quarters of its time for a panel's figure), which the mostly flat
+    white of a plot does not need: a quarter of the time for about the same bytes.
+    """
+    rgba = np.ascontiguousarray(rgba, dtype=np.uint8)
+    height, width, channels = rgba.shape
+    if channels != 4:
+        raise ValueError(f"rgba must have 4 channels, not {channels}")
+    rows = np.empty((height, 1 + 4 * width), dtype=np.uint8)
+    rows[:, 0] = 0  # filter type None on every row
+    rows[:, 1:] = rgba.reshape(height, 4 * width)
+    header = struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)  # 8-bit RGBA
+    data = zlib.compress(rows.data, PNG_COMPRESS_LEVEL)
+    return b"".join(
+        [b"\x89PNG\r\n\x1a\n", _chunk(b"IHDR", header), _chunk(b"IDAT", data), _chunk(b"IEND")]
+    )
+
+
+def _chunk(kind: bytes, data: bytes = b"") -> bytes:
+    crc = zlib.crc32(data, zlib.crc32(kind))
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
 
 
 def stack_png(images: list[bytes]) -> bytes:
