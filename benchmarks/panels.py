@@ -9,8 +9,11 @@ Prints median wall times, all measured in this process:
   re-solve, redraw, PNG encoding, readout);
 * ``panel update (rebuild)``: the same for a structural control (η: a new modal model
   and a new CVXPY problem, compiled on its first solve);
+* ``panel update (DPP, new limits)``: the same for u bounds that change the input
+  axis's limits each time, so that the figure is drawn in full, not blitted
+  (``PlanFigure.png``);
 * its parts: ``MMPCProblem.solve`` alone, and the redraw (``PlanFigure.update`` plus PNG
-  encoding) alone;
+  encoding) alone, blitted and in full;
 * ``reference``: the PNG encoding of a bare one-line matplotlib figure of the same size,
   a measure of this machine's rendering speed;
 
@@ -83,6 +86,9 @@ def measure(n: int, label: str) -> None:
     R = [0.01 * (1.05 if k % 2 else 1.0) for k in range(n + 2)]
     time_updates(panel, "R", R[:2])  # warm-up
     dpp = time_updates(panel, "R", R[2:])
+    bounds = [(-12.0, 12.0) if k % 2 else (-9.0, 9.0) for k in range(max(5, n // 3))]
+    new_limits = time_updates(panel, "u_bounds", bounds)
+    panel.set(u_bounds=(-9.0, 9.0))
     builds = panel.cache.builds
 
     eta = [1.6631 + 0.01 * (k % 2 + 1) for k in range(max(5, n // 5))]
@@ -104,6 +110,13 @@ def measure(n: int, label: str) -> None:
         panels.figure_png(drawing.update(sol, mpc.model))
         redraw.append(time.perf_counter() - t0)
 
+    full = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        drawing.invalidate()
+        panels.figure_png(drawing.update(sol, mpc.model))
+        full.append(time.perf_counter() - t0)
+
     ref_fig = Figure(figsize=drawing.fig.get_size_inches())
     ref_fig.add_subplot().plot(np.arange(50), np.sin(np.arange(50)))
     panels.figure_png(ref_fig)
@@ -116,15 +129,17 @@ def measure(n: int, label: str) -> None:
     rows = [
         ("panel update (DPP)", dpp),
         ("panel update (rebuild)", rebuild),
+        ("panel update (DPP, new limits)", new_limits),
         ("MMPCProblem.solve", solve),
         ("redraw + PNG", redraw),
+        ("full redraw + PNG", full),
         ("reference: bare figure PNG", reference),
     ]
     load = os.getloadavg()[0]
     print(f"MMPC panel, paper problem (15 modes, N = 50), {n} repeats, median wall times;")
     print(f"{label}, load average {load:.1f} (other jobs included)")
     for name, samples in rows:
-        print(f"  {name:<28} {median_ms(samples):8.1f} ms")
+        print(f"  {name:<32} {median_ms(samples):8.1f} ms")
     print(f"  builds during the DPP updates: {builds} (the default one only)")
     p, s, r = median_ms(dpp), median_ms(solve), median_ms(reference)
     print(f"  ratio panel update / solve      {p / s:6.2f}")
