@@ -44,6 +44,7 @@ from workbench.cli.startup import defer_scipy_stats
 
 defer_scipy_stats()  # before anything imports CVXPY: saves a second of every run
 
+from workbench.cli import plate as plate_cli  # noqa: E402
 from workbench.cli.parser import build_parser, normalize_argv, parse_args, subparser  # noqa: E402
 from workbench.cli.preflight import BadInput, check_run, flag_message, read_options  # noqa: E402
 from workbench.core.errors import SolveError  # noqa: E402
@@ -234,6 +235,8 @@ def main(argv: list[str] | None = None, *, restore_signals: bool = True) -> int:
     if catch_int:
         signal.signal(signal.SIGINT, _terminate)
     try:
+        if plate_cli.is_plate_run(args):  # a plate scenario file (domain = "rectangle")
+            return plate_cli.reproduce_plate(args, argv, rep.error, on_commit=_committed)
         try:
             sc, steps, jobs = read_options(args)
         except BadInput as err:

@@ -1,0 +1,172 @@
+r"""Figures of a plate study (issue 25): heat maps with the arm's path, input, arm, constraint.
+
+These functions only consume results: :class:`~workbench.loop.run.History` objects of
+closed loops on the plate (``position`` (T, 2), ``z`` (Z, 2) on an
+:math:`n_1 \times n_2` tensor grid with :math:`\zeta_1` slow, ``profile`` (T+1, Z)) and
+plain numbers; they hold no model code. Each returns a slide-sized
+:class:`matplotlib.figure.Figure` (:mod:`workbench.plots.style`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from workbench.plots.style import INPUT, TIME, finish, number_format, slide_figure
+
+ZETA_1 = r"$\zeta_1$ (dimensionless)"
+ZETA_2 = r"$\zeta_2$ (dimensionless)"
+PLATE_STATE = r"state $x(\zeta_c, t)$ (dimensionless)"
+BOUND_STYLE = {"color": "tab:red", "ls": "--", "lw": 1.5}
+
+
+def grid_shape(z: np.ndarray) -> tuple[int, int]:
+    """``(n_1, n_2)`` of the tensor grid ``z`` (Z, 2), :math:`\\zeta_1` slow."""
+    z = np.asarray(z, dtype=float)
+    n2 = int(np.flatnonzero(z[:, 0] != z[0, 0])[0]) if np.any(z[:, 0] != z[0, 0]) else len(z)
+    return len(z) // n2, n2
+
+
+def snapshot_indices(hist, count: int = 4) -> list[int]:
+    """``count`` sample indices spread over the first half of the run, the start first."""
+    last = max(1, (len(hist.t) - 1) // 2)
+    return sorted({int(round(v)) for v in np.linspace(0, last, count)})
+
+
+def plot_plate_snapshots(
+    hist,
+    candidates: Sequence[tuple[float, float]] = (),
+    constraint_point: tuple[float, float] | None = None,
+    indices: Sequence[int] | None = None,
+    title: str = "",
+) -> Figure:
+    r"""Heat maps of :math:`x(\zeta, t_i)` over the plate, the actuator's path drawn on them.
+
+    One panel per sample index in ``indices`` (default :func:`snapshot_indices`), one
+    colour scale for all; the path up to :math:`t_i` in black with the actuator's place
+    at :math:`t_i` as a white dot, the candidates as crosses and the constraint point as a
+    red square.
+    """
+    z = np.asarray(hist.z, dtype=float)
+    n1, n2 = grid_shape(z)
+    z1, z2 = z[::n2, 0], z[:n2, 1]
+    idx = list(snapshot_indices(hist) if indices is None else indices)
+    profile = np.asarray(hist.profile, dtype=float)
+    vmax = float(np.max(np.abs(profile[idx]))) or 1.0
+    q = np.asarray(hist.position, dtype=float).reshape(-1, 2)
+    fig = slide_figure()
+    axes = fig.subplots(1, len(idx), sharey=True, squeeze=False)[0]
+    image = None
+    for ax, i in zip(axes, idx, strict=True):
+        field = profile[i].reshape(n1, n2).T
+        image = ax.pcolormesh(
+            z1, z2, field, cmap="RdBu_r", vmin=-vmax, vmax=vmax, shading="gouraud"
+        )
+        if len(candidates):
+            c = np.asarray(candidates, dtype=float)
+            ax.plot(c[:, 0], c[:, 1], "x", color="0.3", ms=8, mew=2, label="candidates")
+        path = q[: max(1, min(i, len(q)))]
+        ax.plot(path[:, 0], path[:, 1], "-", color="k", lw=2.5, label="arm's path")
+        ax.plot(*path[-1], "o", color="w", mec="k", ms=10, label="actuator")
+        if constraint_point is not None:
+            ax.plot(*constraint_point, "s", color="tab:red", ms=9, label=r"$\zeta_c$")
+        ax.set_aspect("equal")
+        ax.set_xlim(z1[0], z1[-1])
+        ax.set_ylim(z2[0], z2[-1])
+        ax.set_title(f"t = {hist.t[i]:.2f}")
+        ax.set_xlabel(ZETA_1)
+    axes[0].set_ylabel(ZETA_2)
+    fig.colorbar(image, ax=list(axes), label=r"$x(\zeta, t)$", shrink=0.7, location="bottom")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside upper center", ncols=len(labels))
+    fig.suptitle(title or "State over the plate, with the arm's path")
+    return finish(fig)
+
+
+def plot_plate_input(runs: dict) -> Figure:
+    """The input :math:`u(t)` of each run in ``runs`` (label -> History)."""
+    fig = slide_figure()
+    ax = fig.subplots()
+    for label, h in runs.items():
+        ax.step(h.t[:-1], h.u, where="post", lw=2, label=label)
+    ax.set_xlabel(TIME)
+    ax.set_ylabel(INPUT)
+    ax.set_title("Input")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right")
+    return finish(fig)
+
+
+def plot_plate_arm(hist, candidates: Sequence[tuple[float, float]] = ()) -> Figure:
+    r"""The arm's two coordinates :math:`q_1(t)`, :math:`q_2(t)`, the candidates' as lines."""
+    fig = slide_figure()
+    axes = fig.subplots(2, 1, sharex=True)
+    q = np.asarray(hist.position, dtype=float).reshape(-1, 2)
+    c = np.asarray(candidates, dtype=float).reshape(-1, 2)
+    for d, ax in enumerate(axes):
+        for v in sorted(set(c[:, d].tolist())):
+            ax.axhline(v, color="0.8", lw=1)
+        ax.step(hist.t[:-1], q[:, d], where="post", lw=2.5, color=f"C{d}")
+        ax.set_ylabel(rf"$q_{d + 1}$ (as $\zeta_{d + 1}$)")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel(TIME)
+    axes[0].set_title("The arm's two coordinates (grey: the candidates')")
+    return finish(fig)
+
+
+def plot_plate_constraint(runs: dict, x_bounds: tuple[float, float]) -> Figure:
+    r"""The point state :math:`x(\zeta_c, t)` of each run against the bounds (29d)-(29e)."""
+    fig = slide_figure()
+    ax = fig.subplots()
+    for label, h in runs.items():
+        ax.plot(h.t, h.constraint_value, lw=2, label=label)
+    for b in x_bounds:
+        ax.axhline(b, **BOUND_STYLE)
+    ax.set_xlabel(TIME)
+    ax.set_ylabel(PLATE_STATE)
+    ax.set_title(r"Point-state constraint at $\zeta_c$ (red: the bounds)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right")
+    return finish(fig)
+
+
+def plot_moving_pays(
+    starts: Sequence[str], switching: Sequence[float], fixed: Sequence[float | None]
+) -> Figure:
+    """ "Does moving pay?": the closed-loop cost of the policy (30) and of a fixed actuator.
+
+    One pair of bars per start position (labels ``starts``); ``None`` for a fixed
+    actuator that is infeasible there (Remark 1), marked on the axis.
+    """
+    fig = slide_figure()
+    ax = fig.subplots()
+    x = np.arange(len(starts))
+    ax.bar(x - 0.2, switching, 0.4, label="policy (30): moving")
+    fixed_values = [np.nan if f is None else f for f in fixed]
+    ax.bar(x + 0.2, fixed_values, 0.4, label="fixed at the start")
+    fmt = number_format([*switching, *(f for f in fixed if f is not None)])
+    top = max([*switching, *(f for f in fixed if f is not None)] or [1.0])
+    for xi, f in zip(x, fixed, strict=True):
+        if f is None:
+            ax.text(xi + 0.2, 0.02 * top, "infeasible", rotation=90, ha="center", va="bottom")
+    ax.set_xticks(x, list(starts), rotation=30, ha="right")
+    ax.set_xlabel(r"start position $(\zeta_1, \zeta_2)$")
+    ax.set_ylabel(r"closed-loop cost $J_{cl}$")
+    ax.yaxis.set_major_formatter(lambda v, _: format(v, fmt))
+    ax.set_title("Does moving pay? Closed-loop cost per start position")
+    ax.legend(loc="upper left")
+    ax.grid(axis="y", alpha=0.3)
+    return finish(fig)
+
+
+__all__ = [
+    "grid_shape",
+    "plot_moving_pays",
+    "plot_plate_arm",
+    "plot_plate_constraint",
+    "plot_plate_input",
+    "plot_plate_snapshots",
+    "snapshot_indices",
+]
