@@ -54,10 +54,16 @@ def plot_plate_snapshots(
     z1, z2 = z[::n2, 0], z[:n2, 1]
     idx = list(snapshot_indices(hist) if indices is None else indices)
     profile = np.asarray(hist.profile, dtype=float)
-    vmax = float(np.max(np.abs(profile[idx]))) or 1.0
+    # the initial state's range: the point load's sharp dip under the actuator saturates
+    vmax = float(np.max(np.abs(profile[idx[0]]))) or float(np.max(np.abs(profile))) or 1.0
     q = np.asarray(hist.position, dtype=float).reshape(-1, 2)
     fig = slide_figure()
-    axes = fig.subplots(1, len(idx), sharey=True, squeeze=False)[0]
+    cols = 2 if len(idx) > 1 else 1
+    rows = -(-len(idx) // cols)
+    grid = fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)
+    for ax in grid.flat[len(idx) :]:
+        ax.set_visible(False)
+    axes = list(grid.flat[: len(idx)])
     image = None
     for ax, i in zip(axes, idx, strict=True):
         field = profile[i].reshape(n1, n2).T
@@ -76,11 +82,13 @@ def plot_plate_snapshots(
         ax.set_xlim(z1[0], z1[-1])
         ax.set_ylim(z2[0], z2[-1])
         ax.set_title(f"t = {hist.t[i]:.2f}")
+    for ax in grid[-1]:
         ax.set_xlabel(ZETA_1)
-    axes[0].set_ylabel(ZETA_2)
-    fig.colorbar(image, ax=list(axes), label=r"$x(\zeta, t)$", shrink=0.7, location="bottom")
+    for ax in grid[:, 0]:
+        ax.set_ylabel(ZETA_2)
+    fig.colorbar(image, ax=axes, label=r"$x(\zeta, t)$", location="right", extend="both")
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper center", ncols=len(labels))
+    fig.legend(handles, labels, loc="outside left center")
     fig.suptitle(title or "State over the plate, with the arm's path")
     return finish(fig)
 
