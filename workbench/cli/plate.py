@@ -20,7 +20,7 @@ import warnings
 from pathlib import Path
 
 from workbench.cli.parser import flag_of
-from workbench.cli.preflight import BadInput, _jobs, _steps
+from workbench.cli.preflight import BadInput, read_jobs, read_steps
 from workbench.scenario.definition import Scenario
 from workbench.scenario.plate import (
     PlateScenario,
@@ -58,8 +58,8 @@ def read_plate_options(args, argv: list[str]) -> tuple[PlateScenario, int]:
         psc = load_plate_scenario(args.scenario)
     except ValueError as err:
         raise BadInput(f"--scenario: {err}") from None
-    steps = _steps(args.steps) if _steps_given(argv) else psc.steps
-    _jobs(args.jobs)  # checked as for the bar; the plate's runs share one process
+    steps = read_steps(args.steps) if _steps_given(argv) else psc.steps
+    read_jobs(args.jobs)  # checked as for the bar; the plate's runs share one process
     return psc, steps
 
 

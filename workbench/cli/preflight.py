@@ -85,7 +85,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         raise BadInput(message) from None
 
 
-def _steps(text: str) -> int:
+def read_steps(text: str) -> int:
     try:
         steps = int(text)
     except (TypeError, ValueError):
@@ -109,7 +109,7 @@ def check_solvers(sc: Scenario) -> None:
         raise BadInput("DMOC needs the CLARABEL solver, which is not installed")
 
 
-def _jobs(text: str | None) -> int:
+def read_jobs(text: str | None) -> int:
     from workbench.core.parallel import default_jobs
 
     if text is None:
@@ -155,7 +155,7 @@ def check_feasible_start(sc: Scenario):
 
 def read_options(args: argparse.Namespace) -> tuple[Scenario, int, int]:
     """The scenario, the steps and the worker processes the options ask for, checked."""
-    return scenario_from_args(args), _steps(args.steps), _jobs(args.jobs)
+    return scenario_from_args(args), read_steps(args.steps), read_jobs(args.jobs)
 
 
 def check_run(args: argparse.Namespace, sc: Scenario):

@@ -6,7 +6,9 @@
   (:func:`run_problems`) and in every run of a summary (:func:`all_problems`);
 * :mod:`~workbench.report.figures` — Fig. 2, the energy figure, Figs. 3-5;
 * :mod:`~workbench.report.summary_text` — the summary's prose and Markdown;
-* :mod:`~workbench.report.output_feedback` — the output-feedback section of the summary.
+* :mod:`~workbench.report.output_feedback` — the output-feedback section of the summary;
+* :mod:`~workbench.report.plate` — a plate study (issue 25): its runs from every
+  candidate, "does moving pay?", its summary and figures.
 
 It imports :mod:`workbench.plots`, :mod:`workbench.policy` and the subpackages below them.
 """
@@ -28,6 +30,13 @@ from workbench.report.figures import (
     study_figures,
     transfer_positions,
     write_dmoc_figures,
+)
+from workbench.report.plate import (
+    PLATE_FIGURES,
+    PlateResult,
+    plate_comparison,
+    plate_study,
+    run_plate,
 )
 from workbench.report.problems import (
     GROWTH_FLOOR,
@@ -65,6 +74,8 @@ __all__ = [
     "GROWTH_FLOOR",
     "GROWTH_TOLERANCE",
     "GROWTH_WINDOW",
+    "PLATE_FIGURES",
+    "PlateResult",
     "STABILIZED_FRACTION",
     "STUDY_FIGURES",
     "VIOLATION_TOLERANCE",
@@ -84,12 +95,15 @@ __all__ = [
     "first_decision_by_weight",
     "first_prediction",
     "import_plotting",
+    "plate_comparison",
+    "plate_study",
     "png_bytes",
     "prepared",
     "problems_paragraph",
     "reference_scenarios",
     "render_dmoc_figure",
     "render_study_figure",
+    "run_plate",
     "run_problems",
     "run_study",
     "save_png",

@@ -31,6 +31,7 @@ from workbench.core.outputs import atomic_write_text, file_entries, manifest_mar
 from workbench.policy.nodes import NodalLineWarning, describe_blind
 from workbench.policy.plate import PlateStudy, simulate_plate
 from workbench.report.figures import save_png
+from workbench.report.problems import STABILIZED_FRACTION
 from workbench.scenario.plate import PlateScenario
 
 #: The figures of a plate run, in the order they are written.
@@ -41,8 +42,6 @@ PLATE_FIGURES = (
     "plate_constraint.png",
     "plate_moving_pays.png",
 )
-#: A run "stabilizes" when its final L2 norm is below this fraction of the first.
-STABILIZED_FRACTION = 0.5
 
 
 def plate_mpc(psc: PlateScenario):
