@@ -2,7 +2,8 @@ r"""What ``reproduce --scenario`` writes for a plate scenario (issue 25).
 
 From a :class:`~workbench.scenario.plate.PlateScenario`:
 
-* :func:`plate_mpc`, :func:`plate_study`, :func:`plate_plant` build the MPC on the
+* :func:`~workbench.sweeps.plate.plate_mpc`, :func:`~workbench.sweeps.plate.plate_study`,
+  :func:`~workbench.sweeps.plate.plate_plant` (re-exported here) build the MPC on the
   plate, the :class:`~workbench.policy.plate.PlateStudy` (it warns for every candidate
   on a nodal line of an unstable mode, Remark 1) and the Q1 finite-element plant;
 * :func:`run_plate` runs, from every candidate as the start, the policy (30) and the
@@ -29,10 +30,11 @@ import numpy as np
 from workbench.core.errors import InfeasibleError
 from workbench.core.outputs import atomic_write_text, file_entries, manifest_markdown
 from workbench.policy.nodes import NodalLineWarning, describe_blind
-from workbench.policy.plate import PlateStudy, simulate_plate
+from workbench.policy.plate import simulate_plate
 from workbench.report.figures import save_png
 from workbench.report.problems import STABILIZED_FRACTION
 from workbench.scenario.plate import PlateScenario
+from workbench.sweeps.plate import plate_mpc, plate_plant, plate_study
 
 #: The figures of a plate run, in the order they are written.
 PLATE_FIGURES = (
@@ -42,58 +44,6 @@ PLATE_FIGURES = (
     "plate_constraint.png",
     "plate_moving_pays.png",
 )
-
-
-def plate_mpc(psc: PlateScenario):
-    """The modal MPC (26)-(29f) of the scenario's model on the plate."""
-    from workbench.modal.galerkin import modal_model
-    from workbench.mpc.build import build_mmpc
-
-    model = modal_model(psc.pde, psc.n_modes, psc.dt, psc.actuator, psc.width)
-    return build_mmpc(
-        model,
-        psc.horizon,
-        psc.Q,
-        psc.R,
-        psc.u_bounds,
-        psc.x_bounds,
-        psc.constraint_point,
-        slack_weight=psc.slack_weight,
-        slack_quadratic_weight=psc.slack_quadratic_weight,
-        formulation=psc.mpc_formulation,
-        solver=psc.mpc_solver,
-    )
-
-
-def plate_study(psc: PlateScenario, mpc=None, start=None, table=None) -> PlateStudy:
-    """The scenario's :class:`~workbench.policy.plate.PlateStudy`, from ``start``.
-
-    It warns (:class:`~workbench.policy.nodes.NodalLineWarning`) for every candidate on
-    a nodal line of an unstable mode. ``table``, a transfer table of the same arm and
-    candidates, is re-used instead of solving it again.
-    """
-    study = PlateStudy(
-        plate_mpc(psc) if mpc is None else mpc,
-        psc.arm,
-        psc.positions,
-        psc.start_position if start is None else start,
-        psc.dmoc_steps,
-        psc.alpha,
-        psc.transfer_weight,
-        psc.decision_interval,
-    )
-    if table is not None:  # the cached_property's slot: the same arm and candidates
-        study.__dict__["table"] = table
-    return study
-
-
-def plate_plant(psc: PlateScenario):
-    """The Q1 finite-element plant of the scenario (exact in time)."""
-    from workbench.plant.plate import PlateFiniteElementPlant
-
-    return PlateFiniteElementPlant(
-        psc.plate, psc.kappa, psc.eta, psc.dt, n_nodes=tuple(psc.plant_nodes)
-    )
 
 
 @dataclass

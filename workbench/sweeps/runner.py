@@ -48,6 +48,8 @@ from workbench.core import validate as check
 from workbench.core.outputs import atomic_write
 from workbench.policy.switching import POLICIES
 from workbench.scenario.definition import Scenario
+from workbench.scenario.plate import PlateScenario
+from workbench.sweeps.plate import PLATE_COLUMNS, sweep_plate
 from workbench.sweeps.worker import RESULT_COLUMNS, empty_result, run_task
 
 #: Columns after the grid fields, in order.
@@ -365,8 +367,12 @@ def sweep(
 
     Parameters
     ----------
-    base : Scenario
-        The scenario the grid varies.
+    base : Scenario or PlateScenario
+        The scenario the grid varies. A
+        :class:`~workbench.scenario.plate.PlateScenario` runs
+        :func:`~workbench.sweeps.plate.sweep_plate` in this process (no ``client``,
+        ``cache`` or ``workers``); its grid may hold ``aspect`` (:math:`L_2/L_1`), and
+        its columns are :data:`~workbench.sweeps.plate.PLATE_COLUMNS`.
     grid : mapping of str to sequence
         Scenario field name → values, e.g. ``{"eta": [1.4, 1.6631], "transfer_weight":
         [1e-5, 1e-4]}``. The sweep runs the Cartesian product.
@@ -404,6 +410,8 @@ def sweep(
     require_sweep_stack()
     import pandas as pd
 
+    if isinstance(base, PlateScenario):  # a plate: in this process (workbench.sweeps.plate)
+        return _plate_frame(base, grid, steps, policies, client, cache, workers)
     checked = check_grid(grid)
     tasks = plan(base, checked, steps, policies)
     store = RowStore(cache) if cache is not None else None
@@ -443,6 +451,28 @@ def sweep(
         reused=reused,
         steps=int(steps),
         grid={k: list(v) for k, v in checked.items()},
+        base=base.to_toml(),
+    )
+    return df
+
+
+def _plate_frame(base, grid, steps, policies, client, cache, workers):
+    """:func:`~workbench.sweeps.plate.sweep_plate` as :func:`sweep`'s DataFrame."""
+    import pandas as pd
+
+    for name, value in (("client", client), ("cache", cache), ("workers", workers)):
+        if value is not None:
+            raise ValueError(
+                f"{name} is not supported for a plate sweep (it runs in this process)"
+            )
+    rows = sweep_plate(base, grid, steps, policies)
+    fields = [k for k in grid]
+    df = pd.DataFrame.from_records(rows, columns=[*fields, *PLATE_COLUMNS])
+    df.attrs.update(
+        computed=len(rows),
+        reused=0,
+        steps=int(base.steps if steps is None else steps),
+        grid={k: list(v) for k, v in grid.items()},
         base=base.to_toml(),
     )
     return df

@@ -1,0 +1,95 @@
+"""Sweeps with a plate scenario (issue 25): over the aspect ratio L2/L1 and the weight w.
+
+Each row equals a direct closed loop of its point's scenario (built independently,
+from plate_variant), J_cl recomputed from the run's norms and inputs; ``aspect`` scales
+the plate's second side and the zeta_2 of the candidates, the start and zeta_c with it;
+a fixed actuator on a nodal line is an "infeasible" row with the reason, never a cost.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+
+from workbench.plant.plate import PlateFiniteElementPlant
+from workbench.policy.plate import simulate_plate
+from workbench.scenario.plate import PlateScenario
+from workbench.sweeps.plate import plate_study, plate_variant, sweep_plate
+
+pytest.importorskip("daqp")
+
+BASE = dataclasses.replace(
+    PlateScenario(),
+    n_modes=8,
+    plant_nodes=(9, 7),
+    steps=15,
+    positions=((0.25, 0.15), (0.5, 0.3)),
+    start_position=(0.25, 0.15),
+)
+
+
+def test_aspect_scales_the_second_side_and_the_points_on_it():
+    sc = plate_variant(BASE, aspect=0.8)
+    assert sc.length_2 == pytest.approx(0.8)
+    np.testing.assert_allclose(sc.positions, ((0.25, 0.2), (0.5, 0.4)), rtol=1e-15)
+    assert sc.start_position == pytest.approx((0.25, 0.2))
+    assert sc.constraint_point == pytest.approx((0.41, 0.55 * 0.8 / 0.6))
+    with pytest.raises(ValueError, match="aspect must be a number > 0"):
+        plate_variant(BASE, aspect=-1.0)
+    with pytest.raises(ValueError, match=r"unknown plate scenario field 'aspekt'.*'aspect'"):
+        sweep_plate(BASE, {"aspekt": [1.0]})
+
+
+def test_each_row_is_a_direct_run_of_its_point():
+    # aspect <= 0.6 keeps (0, 1) stable (at 0.8 it is unstable too: three unstable modes)
+    grid = {"aspect": [0.5, 0.6], "transfer_weight": [1e-5, 1e-3]}
+    rows = sweep_plate(BASE, grid)
+    assert len(rows) == 8
+    assert [(r["aspect"], r["transfer_weight"], r["policy"]) for r in rows[:4]] == [
+        (0.5, 1e-5, "switching"),
+        (0.5, 1e-5, "fixed"),
+        (0.5, 1e-3, "switching"),
+        (0.5, 1e-3, "fixed"),
+    ]
+    for r in rows:
+        sc = dataclasses.replace(
+            BASE,
+            length_2=r["aspect"],
+            positions=tuple((a, b * r["aspect"] / 0.6) for a, b in BASE.positions),
+            start_position=(0.25, 0.15 * r["aspect"] / 0.6),
+            constraint_point=(0.41, 0.55 * r["aspect"] / 0.6),
+            transfer_weight=r["transfer_weight"],
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            study = plate_study(sc)
+        plant = PlateFiniteElementPlant(sc.plate, sc.kappa, sc.eta, sc.dt, n_nodes=(9, 7))
+        h = simulate_plate(study, plant, sc.initial_condition, sc.steps, r["policy"])
+        j = float(np.sum(sc.Q * h.l2_norm[:-1] ** 2 + sc.R * h.u**2))
+        assert r["status"] == "ok" and r["cost"] == pytest.approx(j, rel=1e-9)
+        assert r["final_l2_norm"] == pytest.approx(h.l2_norm[-1], rel=1e-12)
+
+
+def test_a_fixed_actuator_on_a_nodal_line_is_an_infeasible_row():
+    base = dataclasses.replace(BASE, start_position=(0.5, 0.3))
+    rows = sweep_plate(base, {"transfer_weight": [1e-5]})
+    fixed = next(r for r in rows if r["policy"] == "fixed")
+    assert fixed["status"] == "infeasible" and np.isnan(fixed["cost"])
+    assert "infeasible" in fixed["message"]
+    moving = next(r for r in rows if r["policy"] == "switching")
+    assert moving["status"] == "ok" and moving["moves"] > 0
+
+
+def test_wb_sweep_takes_a_plate_scenario():
+    pytest.importorskip("pandas")
+    pytest.importorskip("dask")
+    from workbench.sweeps import sweep
+
+    df = sweep(BASE, {"aspect": [0.6]}, steps=5, policies=("fixed",), progress=False)
+    assert list(df["aspect"]) == [0.6] and list(df["status"]) == ["ok"]
+    assert df.attrs["steps"] == 5
+    with pytest.raises(ValueError, match="cache is not supported for a plate sweep"):
+        sweep(BASE, {"aspect": [0.6]}, steps=5, cache="somewhere")
