@@ -93,3 +93,26 @@ def test_wb_sweep_takes_a_plate_scenario():
     assert df.attrs["steps"] == 5
     with pytest.raises(ValueError, match="cache is not supported for a plate sweep"):
         sweep(BASE, {"aspect": [0.6]}, steps=5, cache="somewhere")
+
+
+def test_the_sweep_command_takes_a_plate_scenario(tmp_path, capsys):
+    pytest.importorskip("pandas")
+    pytest.importorskip("dask")
+    import pandas as pd
+
+    from workbench.cli.main import main
+
+    path = BASE.save(tmp_path / "plate.toml")
+    out = tmp_path / "sweep"
+    argv = ["sweep", "--scenario", str(path), "--grid", "aspect=0.5,0.6", "--steps", "5"]
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+    df = pd.read_csv(out / "results.csv")
+    assert list(df["aspect"]) == [0.5, 0.5, 0.6, 0.6] and set(df["status"]) == {"ok"}
+    assert (out / "cost.png").exists() and (out / "benefit.png").exists()
+    capsys.readouterr()
+    bad = ["sweep", "--scenario", str(path), "--grid", "aspekt=1", "--out", str(tmp_path / "x")]
+    assert main(bad) == 2
+    assert "did you mean 'aspect'" in capsys.readouterr().err
+    assert main([*argv, "--workers", "2", "--out", str(tmp_path / "y")]) == 2
+    assert "do not apply to a plate scenario" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()

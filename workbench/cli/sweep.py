@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import errno
+import itertools
 import json
 import signal
 import sys
@@ -38,7 +39,14 @@ from workbench.core.outputs import DISK_ERRORS, atomic_write
 from workbench.core.parallel import MAX_JOBS_PER_CORE, max_jobs
 from workbench.policy.switching import POLICIES
 from workbench.scenario.definition import Scenario, paper_scenario
+from workbench.scenario.plate import (
+    PlateScenario,
+    is_plate_file,
+    load_plate_scenario,
+    read_scenario_file,
+)
 from workbench.scenario.toml import load_scenario
+from workbench.sweeps.plate import ASPECT, check_plate_grid, plate_variant
 from workbench.sweeps.runner import RowStore, check_grid, plan, require_sweep_stack, sweep
 
 _PROTOCOLS = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
@@ -98,13 +106,21 @@ def _parse_one(name: str, text: str, default):
     return text
 
 
-def parse_grid_option(option: str) -> tuple[str, list]:
-    """``FIELD=v1,v2`` or ``FIELD=start:stop:num[:log]`` → (field, values)."""
+def parse_grid_option(option: str, base=None) -> tuple[str, list]:
+    """``FIELD=v1,v2`` or ``FIELD=start:stop:num[:log]`` → (field, values).
+
+    With a :class:`~workbench.scenario.plate.PlateScenario` ``base`` the fields are the
+    plate's, and ``aspect`` (:math:`L_2/L_1`, a float).
+    """
     if "=" not in option:
         raise ValueError(f"--grid {option!r}: expected FIELD=VALUES")
     name, spec = (s.strip() for s in option.split("=", 1))
-    check_grid({name: [0]})  # the field name, with "did you mean"
-    default = getattr(paper_scenario(), name)
+    if isinstance(base, PlateScenario):
+        check_plate_grid({name: [0]})
+        default = 1.0 if name == ASPECT else getattr(base, name)
+    else:
+        check_grid({name: [0]})  # the field name, with "did you mean"
+        default = getattr(paper_scenario(), name)
     try:
         if ":" in spec and not isinstance(default, str):
             parts = spec.split(":")
@@ -144,17 +160,42 @@ def _fail(message: str) -> int:
     return 2
 
 
+def _is_plate_file(path) -> bool:
+    """Whether ``path`` is a plate scenario file (else the bar's reading names its problem)."""
+    try:
+        return is_plate_file(read_scenario_file(path))
+    except (ValueError, TypeError):
+        return False
+
+
 def _check(args):
     """Everything the run needs, checked before the first file is written."""
+    plate = args.scenario is not None and _is_plate_file(args.scenario)
+    base = load_plate_scenario(args.scenario) if plate else None
     grid: dict[str, list] = {}
     for option in args.grid:
-        name, values = parse_grid_option(option)
+        name, values = parse_grid_option(option, base)
         if name in grid:
             raise ValueError(f"--grid {name} is given twice")
         grid[name] = values
+    policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
+    if plate:
+        if args.workers is not None or args.scheduler is not None:
+            raise ValueError("--workers and --scheduler do not apply to a plate scenario")
+        if args.steps < 1:
+            raise ValueError(f"--steps must be >= 1, got {args.steps}")
+        bad = [p for p in policies if p not in POLICIES]
+        if bad or not policies:
+            raise ValueError(
+                f"--policies must be among {', '.join(POLICIES)}, got {args.policies!r}"
+            )
+        for point in itertools.product(*grid.values()):  # every point's scenario
+            plate_variant(base, **dict(zip(grid, point, strict=True)))
+        if args.out.exists() and not args.out.is_dir():
+            raise ValueError(f"--out {args.out} exists and is not a folder")
+        return base, grid, policies
     check_grid(grid)
     base = load_scenario(args.scenario) if args.scenario else paper_scenario()
-    policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
     plan(base, grid, args.steps, policies)  # steps, policies, and every point's scenario
     if args.workers is not None and not 1 <= args.workers <= max_jobs():
         raise ValueError(
@@ -190,7 +231,11 @@ def _metadata(base: Scenario, grid, policies, args, df=None) -> str:
         "grid": grid,
         "steps": args.steps,
         "policies": list(policies),
-        "scheduler": args.scheduler or f"LocalCluster({args.workers or 'cores'} workers)",
+        "scheduler": (
+            "this process (a plate sweep)"
+            if isinstance(base, PlateScenario)
+            else args.scheduler or f"LocalCluster({args.workers or 'cores'} workers)"
+        ),
         "command": ["python", "-m", "workbench", *sys.argv[1:]],
         "scenario": {f.name: getattr(base, f.name) for f in dataclasses.fields(base)},
     }
@@ -254,6 +299,31 @@ def _checked(args: argparse.Namespace) -> int:
         return 1
 
 
+def _run_plate(base, grid, policies, args) -> int:
+    """A plate sweep (:func:`~workbench.sweeps.plate.sweep_plate`) in this process."""
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    df = sweep(base, grid, args.steps, policies, progress=not args.no_progress)
+    written = [
+        atomic_write(out / "results.parquet", lambda tmp: df.to_parquet(tmp, index=False)),
+        atomic_write(out / "results.csv", lambda tmp: df.to_csv(tmp, index=False)),
+        _write_text(out / "sweep.json", _metadata(base, grid, policies, args, df)),
+        _write_text(out / "sweep.toml", base.to_toml()),
+    ]
+    from workbench.plots import sweep as plots
+
+    if (df["status"] == "ok").any():
+        written.append(_write_figure(out / "cost.png", plots.plot_cost_map(df)))
+        ok = df[df["status"] == "ok"]
+        if set(POLICIES) <= set(ok["policy"]):  # e.g. not from a start on a nodal line
+            written.append(_write_figure(out / "benefit.png", plots.plot_benefit_map(df)))
+    for path in written:
+        print(path)
+    counts = ", ".join(f"{k}: {v}" for k, v in df["status"].value_counts().items())
+    print(f"{len(df)} rows ({counts}); a plate sweep, computed in this process")
+    return 0
+
+
 def _run(args: argparse.Namespace) -> int:
     try:
         require_sweep_stack()
@@ -269,6 +339,8 @@ def _run(args: argparse.Namespace) -> int:
         except OSError as err:
             return _fail(f"--scheduler {args.scheduler}: cannot connect ({err})")
     out = args.out
+    if isinstance(base, PlateScenario):
+        return _run_plate(base, grid, policies, args)
     out.mkdir(parents=True, exist_ok=True)
     rows = out / "rows"
     _write_text(out / "sweep.toml", base.to_toml())

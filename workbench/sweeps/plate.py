@@ -132,7 +132,7 @@ def plate_variant(base: PlateScenario, **values) -> PlateScenario:
     return dataclasses.replace(base, **{**changes, **values})
 
 
-def _check_grid(grid: Mapping) -> dict[str, tuple]:
+def check_plate_grid(grid: Mapping) -> dict[str, tuple]:
     if not isinstance(grid, Mapping) or not grid:
         raise ValueError("grid must be a non-empty mapping of field names to lists of values")
     known = [f.name for f in dataclasses.fields(PlateScenario)] + [ASPECT]
@@ -185,7 +185,7 @@ def sweep_plate(
     scenario's. Each row holds the point's values, then :data:`PLATE_COLUMNS`. A point
     whose scenario is refused raises the ValueError, naming the field, before any run.
     """
-    grid = _check_grid(grid)
+    grid = check_plate_grid(grid)
     policies = tuple(policies)
     for p in policies:
         if p not in POLICIES:
@@ -206,6 +206,7 @@ def sweep_plate(
 __all__ = [
     "ASPECT",
     "PLATE_COLUMNS",
+    "check_plate_grid",
     "plate_mpc",
     "plate_plant",
     "plate_study",
