@@ -171,8 +171,9 @@ def plate_comparison(result: PlateResult) -> dict:
                 problems.append(f"{kind} from {_point(row['start'])} did not stabilize")
             if nums["not_optimal_solves"]:
                 problems.append(
-                    f"{kind} from {_point(row['start'])}: {nums['not_optimal_solves']} MPC "
-                    "solves not optimal"
+                    f"{kind} from {_point(row['start'])}: {nums['not_optimal_solves']} "
+                    "sample(s) whose MPC solve was not optimal (the loop applied the rest "
+                    "of its last plan there)"
                 )
     return {
         "domain": "rectangle",

@@ -9,7 +9,8 @@ r"""A plate study built from its :class:`~workbench.scenario.plate.PlateScenario
 * :func:`sweep_plate` — one row per point of a Cartesian grid and per policy
   (``"switching"``, the policy (30), or ``"fixed"``, the actuator held at the start),
   run in this process, in the grid's order: the closed-loop cost, the final norm, the
-  largest input, the worst violation, the moves and a status. A fixed actuator whose
+  largest input, the worst violation, ``moves`` (the samples at which the arm's position
+  changes), the samples whose MPC solve was not optimal, and a status. A fixed actuator whose
   MPC is infeasible (on a nodal line, Remark 1) gets ``status = "infeasible"`` and the
   reason, never a cost.
 
