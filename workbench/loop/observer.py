@@ -13,7 +13,11 @@ sensors of (12), (22b) and the estimator.
     y(i) = C x(i) + v(i), \qquad C_{jn} = (c_{d_j}, \phi_n) = \phi_n(\zeta_j),
     \qquad v(i) \sim \mathcal N(0, \sigma_v^2 I_m),
 
-the twin of the actuator's :math:`B_n(q) = \phi_n(q)`. A sensor of finite width uses
+the twin of the actuator's :math:`B_n(q) = \phi_n(q)`. On the plate (a model whose PDE
+has a ``domain``, :class:`~workbench.modal.rectangle.Rectangle`) each sensor is a point
+:math:`\zeta_j = (\zeta_{j,1}, \zeta_{j,2})` and :math:`C_{jn} = \phi_{jk}(\zeta_j)`,
+the plate's eigenfunctions there; the rest of this module is unchanged (a nodal line
+of an unstable mode plays the node's part). A sensor of finite width uses
 the same ``"box"`` and ``"bump"`` footprints as the actuator
 (:meth:`~workbench.modal.galerkin.ModalModel.input_vector`).
 
@@ -98,12 +102,14 @@ class Observer:
     ----------
     model : ModalModel
         The modal model the filter runs (n modes).
-    sensors : tuple of float
-        Sensor positions :math:`\zeta_1, \dots, \zeta_m`, in length units.
+    sensors : tuple of float, or tuple of (float, float)
+        Sensor positions :math:`\zeta_1, \dots, \zeta_m`, in length units; on the plate
+        one point :math:`(\zeta_1, \zeta_2)` per sensor.
     sensor_shape : {"point", "box", "bump"}
         Footprint of each sensor; ``"point"`` is :math:`\delta(\zeta - \zeta_j)`.
-    sensor_width : float
-        Width of a ``"box"`` or ``"bump"`` footprint, in length units (0 for a point).
+    sensor_width : float or tuple of float
+        Width of a ``"box"`` or ``"bump"`` footprint, in length units (0 for a point);
+        on the plate a float or one width per axis, as the actuator's.
     measurement_noise : float
         :math:`\sigma_v`, standard deviation of each reading, in state units.
     process_noise : float
@@ -272,7 +278,20 @@ def unobservable_unstable_modes(model: ModalModel, C: np.ndarray) -> list[int]:
     return [k for k in range(model.n_unstable) if np.abs(C[:, k]).max() < BLIND_TOLERANCE * scale]
 
 
-def _check_sensors(model: ModalModel, sensors) -> tuple[float, ...]:
+def _check_sensors(model: ModalModel, sensors) -> tuple:
+    """The sensor positions as a tuple: floats on the bar, ``(zeta_1, zeta_2)`` pairs on a
+    domain of the plane (``sensors`` of shape (m, 2), or (2,) for one sensor)."""
+    dim = model.pde.dimension
+    if dim > 1:  # points of a domain: the domain's own check names the field
+        if isinstance(sensors, tuple | list) and len(sensors) == 0:
+            raise ValueError("sensors must hold at least one point (an empty list sees nothing)")
+        pts = np.asarray(model.pde.check_position("sensors", sensors)).reshape(-1, dim)
+        values = tuple(tuple(float(c) for c in row) for row in pts)
+        if not values:
+            raise ValueError("sensors must hold at least one point (an empty list sees nothing)")
+        if len(set(values)) != len(values):
+            raise ValueError(f"sensors must be distinct points, got repeats in {values}")
+        return values
     try:
         values = tuple(float(s) for s in np.atleast_1d(np.asarray(sensors, dtype=float)))
     except (TypeError, ValueError):
@@ -301,8 +320,10 @@ def build_observer(
     ----------
     model : ModalModel
         The controller's modal model (n modes, sample time h).
-    sensors : sequence of float
-        Distinct sensor positions in :math:`[0, l]`, at least one.
+    sensors : sequence of float, or array_like (m, 2)
+        Distinct sensor positions in :math:`[0, l]`, at least one; on a model of the plate
+        (a PDE with a ``domain``) distinct points of the plate, shape (m, 2), and
+        :math:`C_{jn} = \phi_n(\zeta_j)`, the plate's eigenfunctions at the points.
     measurement_noise : float
         :math:`\sigma_v \ge 0`, standard deviation of each reading (state units).
     process_noise : float, optional
@@ -368,7 +389,8 @@ def build_observer(
     arrays = [np.ascontiguousarray(a) for a in (C, L, P_filtered, P, S)]
     for a in arrays:
         a.flags.writeable = False
-    return Observer(model, sensors, sensor_shape, float(sensor_width), sigma_v, sigma_w, *arrays)
+    width = float(sensor_width) if np.ndim(sensor_width) == 0 else tuple(map(float, sensor_width))
+    return Observer(model, sensors, sensor_shape, width, sigma_v, sigma_w, *arrays)
 
 
 __all__ = [

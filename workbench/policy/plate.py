@@ -273,6 +273,7 @@ def simulate_plate(
     position=None,
     progress: bool = False,
     prune: bool = True,
+    feedback=None,
 ) -> History:
     """Run the closed loop on the plate for ``steps`` samples.
 
@@ -294,6 +295,12 @@ def simulate_plate(
         Show a progress bar.
     prune : bool
         Skip the candidates that provably cannot win (the run is the same either way).
+    feedback : OutputFeedback, optional
+        Output feedback (:class:`~workbench.loop.output_feedback.OutputFeedback`, a
+        fresh one per run, of an observer built on ``study.model`` with sensors at points
+        of the plate): the plant is read at the sensors and the MPC and the policy get
+        the Kalman filter's estimate; the History records ``estimate`` and
+        ``measurements``. None (default): full state.
 
     Returns
     -------
@@ -310,7 +317,14 @@ def simulate_plate(
     if policy == "fixed":
         p = study.start_position if position is None else position
         return simulate_fixed(
-            study.mpc, plant, x0_profile, p, steps, progress=progress, fast=study.fast
+            study.mpc,
+            plant,
+            x0_profile,
+            p,
+            steps,
+            progress=progress,
+            fast=study.fast,
+            feedback=feedback,
         )
     schedule = study.policy(prune=prune)
     return closed_loop(
@@ -322,6 +336,7 @@ def simulate_plate(
         progress=progress,
         decisions=lambda: tuple(schedule.decisions),
         fast=study.fast,
+        feedback=feedback,
     )
 
 
