@@ -9,6 +9,8 @@
 * :mod:`~workbench.plant.plate` — the heated plate's plant (issue 25): Q1 finite elements
   assembled from the bar's P1 matrices by Kronecker products, exact in time
   (:class:`PlateFiniteElementPlant`), and its record of a run (:class:`PlateRun`).
+* :mod:`~workbench.plant.plate_convergence` — the plate's spillover study, the bar's
+  study on the rectangle: the modal model against the Q1 plant on refining grids.
 
 It imports :mod:`workbench.modal` and :mod:`workbench.core`.
 """
