@@ -4,7 +4,8 @@
 * :mod:`~workbench.panels.model` — the DMOC, Galerkin and MPC panels (§II);
 * :mod:`~workbench.panels.policy` — the decision, closed-loop and study panels (§III);
 * :mod:`~workbench.panels.observer` — the output-feedback panel;
-* :mod:`~workbench.panels.sweep` — the sweep-map panel.
+* :mod:`~workbench.panels.sweep` — the sweep-map panel;
+* :mod:`~workbench.panels.plate` — the plate panel (a rectangle and a gantry).
 
 It imports :mod:`workbench.report`, :mod:`workbench.plots` and what lies below them.
 """
@@ -21,6 +22,7 @@ from workbench.panels.panel import (
     readout_html,
     stack_png,
 )
+from workbench.panels.plate import PlateRun, plate_panel
 from workbench.panels.policy import closed_loop_panel, decision_panel, plot_decision, study_panel
 from workbench.panels.sweep import sweep_panel
 
@@ -29,6 +31,7 @@ __all__ = [
     "AltImage",
     "Panel",
     "PlanFigure",
+    "PlateRun",
     "closed_loop_panel",
     "decision_panel",
     "dmoc_panel",
@@ -37,6 +40,7 @@ __all__ = [
     "image",
     "mpc_panel",
     "output_feedback_panel",
+    "plate_panel",
     "plot_decision",
     "problem_summary",
     "readout_html",

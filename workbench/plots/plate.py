@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from matplotlib import patches
 from matplotlib.figure import Figure
 
 from workbench.plots.style import INPUT, TIME, finish, number_format, slide_figure
@@ -169,9 +170,128 @@ def plot_moving_pays(
     return finish(fig)
 
 
+def plot_plate_spectrum(
+    lengths: tuple[float, float],
+    indices,
+    eigenvalues,
+    nodal_lines,
+    candidates: Sequence[tuple[float, float]] = (),
+    shown: int = 4,
+    title: str = "",
+) -> Figure:
+    r"""The 2-D spectrum :math:`\lambda_{jk}` and the nodal lines of its first modes.
+
+    Left: the eigenvalues of the modes in their order, each labelled :math:`(j, k)`,
+    the unstable ones (:math:`\lambda \ge 0`) in red. Right: the plate
+    :math:`[0, L_1] \times [0, L_2]` with the nodal lines of the first ``shown`` modes
+    that have any (one colour per mode, solid for an unstable one) and the candidates
+    as crosses. ``indices`` (n, 2), ``eigenvalues`` (n,) and ``nodal_lines`` (one tuple
+    of ``(axis, position)`` per mode) are those of
+    :class:`~workbench.modal.rectangle.Rectangle`.
+    """
+    jk = np.asarray(indices, dtype=int).reshape(-1, 2)
+    lam = np.asarray(eigenvalues, dtype=float)
+    fig = slide_figure()
+    ax_s, ax_p = fig.subplots(1, 2, width_ratios=(1.0, 1.2))
+    k = np.arange(len(lam))
+    unstable = lam >= 0
+    ax_s.bar(k[~unstable], lam[~unstable], color="tab:blue", label="stable")
+    ax_s.bar(k[unstable], lam[unstable], color="tab:red", label=r"unstable ($\lambda \geq 0$)")
+    ax_s.axhline(0.0, color="k", lw=1)
+    ax_s.set_xticks(k, [f"({j},{m})" for j, m in jk], rotation=90)
+    ax_s.set_xlabel("mode (j, k)")
+    ax_s.set_ylabel(r"eigenvalue $\lambda_{jk}$ (1/time)")
+    ax_s.set_title("The spectrum")
+    ax_s.grid(axis="y", alpha=0.3)
+    ax_s.legend(loc="lower left")
+    length_1, length_2 = lengths
+    ax_p.add_patch(patches.Rectangle((0, 0), length_1, length_2, fill=False, lw=2, color="k"))
+    drawn = 0
+    for n, lines in enumerate(nodal_lines):
+        if not lines or drawn >= shown:
+            continue
+        style = {"color": f"C{drawn}", "lw": 3 if unstable[n] else 2}
+        style["ls"] = "-" if unstable[n] else "--"
+        label = f"({jk[n, 0]}, {jk[n, 1]})" + (" unstable" if unstable[n] else "")
+        for axis, position in lines:
+            if axis == 1:
+                ax_p.plot([position, position], [0, length_2], **style, label=label)
+            else:
+                ax_p.plot([0, length_1], [position, position], **style, label=label)
+            label = None
+        drawn += 1
+    if len(candidates):
+        c = np.asarray(candidates, dtype=float)
+        ax_p.plot(c[:, 0], c[:, 1], "x", color="0.2", ms=10, mew=2.5, label="candidates")
+    ax_p.set_aspect("equal")
+    ax_p.set_xlim(0, length_1)
+    ax_p.set_ylim(0, length_2)
+    ax_p.set_xlabel(ZETA_1)
+    ax_p.set_ylabel(ZETA_2)
+    ax_p.set_title("Nodal lines of the first modes")
+    ax_p.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle(title or "The plate's spectrum and nodal lines")
+    return finish(fig)
+
+
+def plot_plate_decision(
+    decision, lengths: tuple[float, float], nodal_lines=(), title: str = ""
+) -> Figure:
+    r"""One decision (30) over the plate: each candidate's score, the choice marked.
+
+    Each feasible candidate is a disc coloured by its score
+    :math:`J_{mmpc}(p_i) + w\,J_{dmoc}(p_j \to p_i)` (one colour scale, logarithmic),
+    each infeasible one a red cross labelled "infeasible" (Remark 1); the arm's place
+    :math:`p_j` is a white square, the choice :math:`p^*` a black ring. ``nodal_lines``
+    (:class:`~workbench.modal.rectangle.NodalLine`\ s, e.g. of the unstable modes) are
+    drawn grey.
+    """
+    from matplotlib.colors import LogNorm
+
+    fig = slide_figure()
+    ax = fig.subplots()
+    length_1, length_2 = lengths
+    label = "nodal lines"
+    for axis, position in nodal_lines:
+        xy = (
+            ([position, position], [0, length_2]) if axis == 1 else ([0, length_1], [position] * 2)
+        )
+        ax.plot(*xy, color="0.6", lw=2, ls="--", label=label)
+        label = None
+    p = np.array([c.position for c in decision.candidates], dtype=float).reshape(-1, 2)
+    score = np.array([c.score for c in decision.candidates], dtype=float)
+    ok = np.isfinite(score)
+    if ok.any():
+        dots = ax.scatter(
+            p[ok, 0],
+            p[ok, 1],
+            c=score[ok],
+            s=500,
+            cmap="viridis",
+            norm=LogNorm(vmin=score[ok].min(), vmax=max(score[ok].max(), score[ok].min() * 1.01)),
+            edgecolors="k",
+            zorder=3,
+        )
+        fig.colorbar(dots, ax=ax, label="score (30)")
+    if (~ok).any():
+        ax.plot(p[~ok, 0], p[~ok, 1], "x", color="tab:red", ms=16, mew=3, label="infeasible")
+    ax.plot(*decision.current, "s", color="w", mec="k", ms=12, mew=2, label="$p_j$ (the arm)")
+    ax.plot(*decision.choice, "o", mfc="none", mec="k", ms=30, mew=3, label="$p^*$ (chosen)")
+    ax.set_aspect("equal")
+    ax.set_xlim(0, length_1)
+    ax.set_ylim(0, length_2)
+    ax.set_xlabel(ZETA_1)
+    ax.set_ylabel(ZETA_2)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.25, 1.0), labelspacing=1.5)
+    ax.set_title(title or f"Decision (30) at t = {decision.time:g}")
+    return finish(fig)
+
+
 __all__ = [
     "grid_shape",
     "plot_moving_pays",
+    "plot_plate_decision",
+    "plot_plate_spectrum",
     "plot_plate_arm",
     "plot_plate_constraint",
     "plot_plate_input",
