@@ -287,8 +287,36 @@ def plot_plate_decision(
     return finish(fig)
 
 
+def plot_gantry_transfer(sol, title: str = "") -> Figure:
+    r"""A DMOC transfer of a gantry (two axes): its coordinates and forces against time.
+
+    Left: :math:`q_1(t_k)` and :math:`q_2(t_k)` at the nodes. Right: each axis's force
+    :math:`u_{k+\alpha}` at its quadrature time. ``sol`` is a
+    :class:`~workbench.dmoc.TransferSolution` whose ``q`` has shape (N_d + 1, 2).
+    """
+    fig = slide_figure()
+    ax_q, ax_u = fig.subplots(1, 2)
+    q = np.asarray(sol.q, dtype=float).reshape(len(sol.t), -1)
+    u = np.asarray(sol.u, dtype=float).reshape(len(sol.t_control), -1)
+    for d in range(q.shape[1]):
+        ax_q.plot(sol.t, q[:, d], "o-", ms=5, lw=2, color=f"C{d}", label=f"$q_{d + 1}$")
+        ax_u.plot(sol.t_control, u[:, d], "o-", ms=5, lw=2, color=f"C{d}", label=f"$u_{d + 1}$")
+    ax_q.set_xlabel(TIME)
+    ax_q.set_ylabel(r"arm position $q_i$ (as $\zeta_i$)")
+    ax_q.set_title("Coordinates")
+    ax_u.set_xlabel(TIME)
+    ax_u.set_ylabel("force (the arm's unit)")
+    ax_u.set_title(r"Forces $u_{k+\alpha}$")
+    for ax in (ax_q, ax_u):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best")
+    fig.suptitle(title or f"The gantry's DMOC transfer, J_dmoc = {sol.cost:.4g}")
+    return finish(fig)
+
+
 __all__ = [
     "grid_shape",
+    "plot_gantry_transfer",
     "plot_moving_pays",
     "plot_plate_decision",
     "plot_plate_spectrum",
