@@ -10,10 +10,11 @@ One small PNG per notebook, drawn with the same workbench calls the notebook mak
 * ``04_switching_policy.png`` — Fig. 5, the arm moved by the activation policy (30);
 * ``05_paper_study.png`` — Fig. 3, the state of the PDE in the closed loop;
 * ``06_output_feedback.png`` — the Kalman filter's estimate against the true modes;
-* ``07_sweeps.png`` — the benefit of moving over transfer weight × arm mass (cached grid).
+* ``07_sweeps.png`` — the benefit of moving over transfer weight × arm mass (cached grid);
+* ``08_plate.png`` — the closed loop on the plate's Q1 plant, with the gantry's path.
 
 It takes about half a minute (one 250-sample switching run, one 150-sample one with
-output feedback).
+output feedback, one 150-sample plate run).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import warnings
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,10 +35,13 @@ from workbench.plant import open_loop_study  # noqa: E402
 from workbench.plots.galerkin import plot_convergence  # noqa: E402
 from workbench.plots.mmpc import plot_plan  # noqa: E402
 from workbench.plots.observer import plot_estimate  # noqa: E402
+from workbench.plots.plate import plot_plate_snapshots  # noqa: E402
 from workbench.plots.study import plot_arm, plot_profile  # noqa: E402
 from workbench.plots.sweep import plot_benefit_map  # noqa: E402
 from workbench.policy import Study, simulate  # noqa: E402
 from workbench.report.figures import fig2_transfer  # noqa: E402
+from workbench.report.plate import plate_plant, plate_study  # noqa: E402
+from workbench.scenario import load_plate_scenario  # noqa: E402
 
 
 def figures(steps: int = 250) -> dict:
@@ -51,6 +56,10 @@ def figures(steps: int = 250) -> dict:
     hist = simulate(sc, steps, "switching", study=study)
     of = dataclasses.replace(sc, sensors=(0.2, 0.45, 0.8), measurement_noise=1e-3)
     estimate = plot_estimate(simulate(of, 150, "switching"))
+    psc = load_plate_scenario(ROOT / "examples" / "plate.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the candidates on the nodal line (notebook 08)
+        plate = wb.simulate_plate(plate_study(psc), plate_plant(psc), psc.initial_condition, 150)
     return {
         "01_dmoc.png": fig2,
         "02_galerkin.png": convergence,
@@ -61,6 +70,7 @@ def figures(steps: int = 250) -> dict:
         "07_sweeps.png": plot_benefit_map(
             pd.read_parquet(ROOT / "notebooks" / "data" / "07_sweep" / "results.parquet")
         ),
+        "08_plate.png": plot_plate_snapshots(plate, psc.positions, psc.constraint_point),
     }
 
 
