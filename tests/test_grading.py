@@ -596,7 +596,10 @@ def test_a_hang_times_out_and_a_killed_grader_resumes_and_cleans_up(batch, tmp_p
     assert "resuming" in rerun.stdout and "1 graded, 1 to go" in rerun.stdout
     with out.open(encoding="utf-8") as fh:
         rows = {r["file"]: r for r in csv.DictReader(fh)}
-    assert total(rows["a.ipynb"]) == 5 and rows["b.ipynb"]["error"] == "timeout"
+    # "timeout", or "timeout (used all its CPU share)" where its cgroup was throttled at its
+    # quota: which of the two depends on how the machine scheduled the spinner
+    assert total(rows["a.ipynb"]) == 5
+    assert rows["b.ipynb"]["error"] in ("timeout", grade.TIMEOUT_AT_SHARE)
 
 
 def test_the_recheck_runs_only_what_passed_in_the_kernel(tmp_path):
