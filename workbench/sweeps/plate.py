@@ -14,8 +14,12 @@ r"""A plate study built from its :class:`~workbench.scenario.plate.PlateScenario
   MPC is infeasible (on a nodal line, Remark 1) gets ``status = "infeasible"`` and the
   reason, never a cost.
 
-The bar's :func:`~workbench.sweeps.runner.sweep` (Dask, a row cache) is unchanged; a
-plate sweep is small enough to run in one process.
+:func:`sweep_plate` builds every point's objects afresh (the reference). The bar's
+:func:`~workbench.sweeps.runner.sweep` runs a plate scenario's rows on Dask with the row
+cache as the bar's: every (point, policy) is one :func:`run_plate_task`, which keeps the
+MPC, the Q1 plant and the transfer table in this worker process's caches
+(:data:`PLATE_CACHES`), keyed on the fields minus those each object ignores
+(:data:`PLATE_IGNORED_BY`), as :mod:`~workbench.sweeps.worker` does for the bar.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import dataclasses
 import difflib
 import itertools
 import time
+import traceback
 import warnings
 from collections.abc import Iterable, Mapping
 
@@ -34,6 +39,7 @@ from workbench.policy.nodes import NodalLineWarning
 from workbench.policy.plate import PlateStudy, simulate_plate
 from workbench.policy.switching import POLICIES
 from workbench.scenario.plate import PlateScenario
+from workbench.sweeps.worker import STATELESS_SOLVERS, LRUCache
 
 #: The derived sweep parameter: the aspect ratio :math:`L_2/L_1`.
 ASPECT = "aspect"
@@ -204,9 +210,106 @@ def sweep_plate(
     return rows
 
 
+# -- one row on a worker, with this process's caches ----------------------------------
+_ARM = frozenset({"arm_mass", "arm_damping", "arm_stiffness", "dmoc_steps", "alpha"})
+_POLICY = frozenset(
+    {"positions", "start_position", "transfer_weight", "decision_interval", "initial", "steps"}
+)
+_MPC = frozenset(
+    {"n_modes", "actuator", "width", "horizon", "Q", "R", "u_bounds", "x_bounds"}
+    | {"constraint_point", "slack_weight", "slack_quadratic_weight"}
+    | {"mpc_formulation", "mpc_solver"}
+)
+#: For each object a plate task keeps, the fields of
+#: :class:`~workbench.scenario.plate.PlateScenario` it does not depend on (a field not
+#: listed is part of the key: a cache can miss more often than needed, never go stale).
+PLATE_IGNORED_BY = {
+    "mpc": _ARM | _POLICY | {"plant_nodes"},
+    "plant": _MPC | _ARM | _POLICY,
+    "table": _MPC | (_POLICY - {"positions"}) | {"kappa", "eta", "plant_nodes"},
+}
+#: This process's caches of plate objects. Each Dask worker process has its own.
+PLATE_CACHES = {kind: LRUCache() for kind in PLATE_IGNORED_BY}
+
+
+def plate_cache_key(psc: PlateScenario, kind: str) -> tuple:
+    """The fields of ``psc`` that object ``kind`` may depend on, as a hashable key."""
+    ignored = PLATE_IGNORED_BY[kind]
+    return tuple(
+        (f.name, getattr(psc, f.name)) for f in dataclasses.fields(psc) if f.name not in ignored
+    )
+
+
+def plate_cache_info() -> dict:
+    """Hits, misses and size of this process's plate caches (``client.run(...)``)."""
+    return {
+        k: {"hits": c.hits, "misses": c.misses, "size": len(c.data)}
+        for k, c in PLATE_CACHES.items()
+    }
+
+
+def clear_plate_cache() -> None:
+    """Empty this process's plate caches and reset their counters."""
+    for c in PLATE_CACHES.values():
+        c.clear()
+
+
+def run_plate_task(psc: PlateScenario, policy: str, steps: int) -> dict:
+    """One row of a plate sweep on this process: :data:`PLATE_COLUMNS` but the policy.
+
+    The numbers are those of :func:`sweep_plate`'s row of the same point and policy.
+    ``built`` lists the objects this task built (cache misses). Never raises for a failed
+    run: it becomes a row with its ``status`` and ``message``.
+    """
+    from threadpoolctl import threadpool_limits
+
+    t0 = time.perf_counter()
+    built: list[str] = []
+
+    def cached(kind, build):
+        def make():
+            built.append(kind)
+            return build()
+
+        return PLATE_CACHES[kind].get(plate_cache_key(psc, kind), make)
+
+    try:
+        with threadpool_limits(limits=1):
+            if psc.mpc_solver.upper() in STATELESS_SOLVERS:
+                mpc = cached("mpc", lambda: plate_mpc(psc))
+            else:  # a warm-started solver: a fresh MPC, so a row never depends on another
+                built.append("mpc")
+                mpc = plate_mpc(psc)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", NodalLineWarning)
+                study = plate_study(psc, mpc=mpc)
+            study.__dict__["table"] = cached("table", lambda: study.table)
+            plant = cached("plant", lambda: plate_plant(psc))
+            row = _row(study, plant, psc, policy, steps)
+    except ValueError as err:
+        row = _failed("invalid", str(err))
+    except Exception as err:  # a row records the failure; the sweep goes on
+        row = _failed("error", f"{type(err).__name__}: {err}\n{traceback.format_exc(limit=3)}")
+    del row["policy"]
+    row.update(wall_time=time.perf_counter() - t0, built=",".join(built))
+    return row
+
+
+def _failed(status: str, message: str) -> dict:
+    row = dict.fromkeys(PLATE_COLUMNS[1:-2], float("nan"))
+    row.update(policy="", status=status, message=message)
+    return row
+
+
 __all__ = [
     "ASPECT",
+    "PLATE_CACHES",
     "PLATE_COLUMNS",
+    "PLATE_IGNORED_BY",
+    "clear_plate_cache",
+    "plate_cache_info",
+    "plate_cache_key",
+    "run_plate_task",
     "check_plate_grid",
     "plate_mpc",
     "plate_plant",
