@@ -4,12 +4,16 @@ Each row equals a direct closed loop of its point's scenario (built independentl
 from plate_variant), J_cl recomputed from the run's norms and inputs; ``aspect`` scales
 the plate's second side and the zeta_2 of the candidates, the start and zeta_c with it;
 a fixed actuator on a nodal line is an "infeasible" row with the reason, never a cost.
+On Dask (``wb.sweep`` with a plate scenario: a LocalCluster of two workers, the row
+cache, ``python -m workbench sweep --workers 2``) the rows are those of ``sweep_plate``
+in this process, in the same order; a rerun with the cache computes nothing.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,9 +21,11 @@ import pytest
 from workbench.plant.plate import PlateFiniteElementPlant
 from workbench.policy.plate import simulate_plate
 from workbench.scenario.plate import PlateScenario
+from workbench.sweeps import plate as plate_mod
 from workbench.sweeps.plate import plate_study, plate_variant, sweep_plate
 
 pytest.importorskip("daqp")
+ROOT = Path(__file__).resolve().parents[1]
 
 BASE = dataclasses.replace(
     PlateScenario(),
@@ -88,11 +94,11 @@ def test_wb_sweep_takes_a_plate_scenario():
     pytest.importorskip("dask")
     from workbench.sweeps import sweep
 
-    df = sweep(BASE, {"aspect": [0.6]}, steps=5, policies=("fixed",), progress=False)
+    df = sweep(BASE, {"aspect": [0.6]}, 5, ("fixed",), client="synchronous", progress=False)
     assert list(df["aspect"]) == [0.6] and list(df["status"]) == ["ok"]
     assert df.attrs["steps"] == 5
-    with pytest.raises(ValueError, match="cache is not supported for a plate sweep"):
-        sweep(BASE, {"aspect": [0.6]}, steps=5, cache="somewhere")
+    with pytest.raises(ValueError, match="unknown plate scenario field 'aspekt'"):
+        sweep(BASE, {"aspekt": [0.6]}, 5, client="synchronous")
 
 
 def test_the_sweep_command_takes_a_plate_scenario(tmp_path, capsys):
@@ -105,7 +111,7 @@ def test_the_sweep_command_takes_a_plate_scenario(tmp_path, capsys):
     path = BASE.save(tmp_path / "plate.toml")
     out = tmp_path / "sweep"
     argv = ["sweep", "--scenario", str(path), "--grid", "aspect=0.5,0.6", "--steps", "5"]
-    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+    assert main([*argv, "--scheduler", "synchronous", "--out", str(out), "--no-progress"]) == 0
     df = pd.read_csv(out / "results.csv")
     assert list(df["aspect"]) == [0.5, 0.5, 0.6, 0.6] and set(df["status"]) == {"ok"}
     assert (out / "cost.png").exists() and (out / "benefit.png").exists()
@@ -113,6 +119,95 @@ def test_the_sweep_command_takes_a_plate_scenario(tmp_path, capsys):
     bad = ["sweep", "--scenario", str(path), "--grid", "aspekt=1", "--out", str(tmp_path / "x")]
     assert main(bad) == 2
     assert "did you mean 'aspect'" in capsys.readouterr().err
-    assert main([*argv, "--workers", "2", "--out", str(tmp_path / "y")]) == 2
-    assert "do not apply to a plate scenario" in capsys.readouterr().err
+    assert main([*argv, "--workers", "0", "--out", str(tmp_path / "y")]) == 2
+    assert "--workers must be from 1" in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+# -- on Dask, with the row cache ---------------------------------------------------------
+SMALL = dataclasses.replace(BASE, n_modes=6, plant_nodes=(7, 5))
+SMALL_GRID = {"aspect": [0.5, 0.6], "transfer_weight": [1e-5, 1e-3]}
+SMALL_STEPS = 20
+NUMBERS = ["cost", "final_l2_norm", "max_abs_input", "worst_violation", "moves"]
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """SMALL_GRID by sweep_plate in this process: fresh objects for every point."""
+    pytest.importorskip("pandas")
+    import pandas as pd
+
+    from workbench.sweeps.plate import PLATE_COLUMNS
+
+    rows = sweep_plate(SMALL, SMALL_GRID, SMALL_STEPS)
+    return pd.DataFrame.from_records(rows, columns=[*SMALL_GRID, *PLATE_COLUMNS])
+
+
+def _same_rows(df, ref):
+    assert list(df.columns) == list(ref.columns)
+    assert len(df) == len(ref)
+    for c in ["aspect", "transfer_weight", "policy", "status"]:
+        assert list(df[c]) == list(ref[c]), c
+    for c in [*NUMBERS, "non_optimal_steps"]:
+        np.testing.assert_allclose(
+            df[c].astype(float), ref[c].astype(float), rtol=1e-12, atol=0, err_msg=c
+        )
+
+
+def _workbench_file():
+    import workbench
+
+    return workbench.__file__
+
+
+def test_a_plate_sweep_on_two_local_workers_matches_one_process(reference, tmp_path):
+    pytest.importorskip("distributed")
+    from workbench.sweeps import sweep
+    from workbench.sweeps.runner import local_client
+
+    cache = tmp_path / "rows"
+    with local_client(2) as client:
+        files = client.run(_workbench_file).values()
+        assert all(Path(f).resolve().is_relative_to(ROOT) for f in files), files
+        df = sweep(SMALL, SMALL_GRID, SMALL_STEPS, client=client, cache=cache, progress=False)
+        infos = list(client.run(plate_mod.plate_cache_info).values())
+    assert (df["status"] == "ok").all()
+    _same_rows(df, reference)
+    assert df.attrs["computed"] == 8 and df.attrs["reused"] == 0
+    # each worker built each MPC (two aspects) at most once, and some worker built each
+    builds = sum(info["mpc"]["misses"] for info in infos)
+    assert 2 <= builds <= 4 and all(info["mpc"]["misses"] <= 2 for info in infos)
+
+    # the rerun finds every row in the cache: nothing is built or computed
+    plate_mod.clear_plate_cache()
+    again = sweep(SMALL, SMALL_GRID, SMALL_STEPS, client="synchronous", cache=cache)
+    assert again.attrs["computed"] == 0 and again.attrs["reused"] == 8
+    assert all(info["misses"] == 0 for info in plate_mod.plate_cache_info().values())
+    _same_rows(again, reference)
+    # a grown grid computes only its new rows
+    grown = dict(SMALL_GRID, transfer_weight=[1e-5, 1e-3, 1e-1])
+    more = sweep(SMALL, grown, SMALL_STEPS, ("fixed",), client="synchronous", cache=cache)
+    assert more.attrs["computed"] == 2 and more.attrs["reused"] == 4
+
+
+def test_the_sweep_command_on_two_workers_writes_the_in_process_rows(reference, tmp_path, capsys):
+    pytest.importorskip("distributed")
+    import pandas as pd
+
+    from workbench.cli.main import main
+
+    path = SMALL.save(tmp_path / "plate.toml")
+    out = tmp_path / "out"
+    argv = [
+        "sweep", "--scenario", str(path), "--grid", "aspect=0.5,0.6",
+        "--grid", "transfer_weight=1e-5,1e-3", "--steps", str(SMALL_STEPS),
+        "--workers", "2", "--no-progress", "--out", str(out),
+    ]  # fmt: skip
+    assert main(argv) == 0
+    assert "computed 8, reused 0" in capsys.readouterr().out
+    parquet = pd.read_parquet(out / "results.parquet")
+    _same_rows(parquet, reference)
+    csv = pd.read_csv(out / "results.csv", keep_default_na=False, na_values=[""])
+    _same_rows(csv, reference)
+    np.testing.assert_array_equal(csv["cost"], parquet["cost"])  # CSV keeps every digit
+    assert (out / "rows" / "rows.parquet").exists()

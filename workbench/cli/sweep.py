@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import errno
-import itertools
 import json
 import signal
 import sys
@@ -46,8 +45,15 @@ from workbench.scenario.plate import (
     read_scenario_file,
 )
 from workbench.scenario.toml import load_scenario
-from workbench.sweeps.plate import ASPECT, check_plate_grid, plate_variant
-from workbench.sweeps.runner import RowStore, check_grid, plan, require_sweep_stack, sweep
+from workbench.sweeps.plate import ASPECT, check_plate_grid
+from workbench.sweeps.runner import (
+    RowStore,
+    check_grid,
+    plan,
+    plan_plate,
+    require_sweep_stack,
+    sweep,
+)
 
 _PROTOCOLS = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
 
@@ -179,24 +185,12 @@ def _check(args):
             raise ValueError(f"--grid {name} is given twice")
         grid[name] = values
     policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
-    if plate:
-        if args.workers is not None or args.scheduler is not None:
-            raise ValueError("--workers and --scheduler do not apply to a plate scenario")
-        if args.steps < 1:
-            raise ValueError(f"--steps must be >= 1, got {args.steps}")
-        bad = [p for p in policies if p not in POLICIES]
-        if bad or not policies:
-            raise ValueError(
-                f"--policies must be among {', '.join(POLICIES)}, got {args.policies!r}"
-            )
-        for point in itertools.product(*grid.values()):  # every point's scenario
-            plate_variant(base, **dict(zip(grid, point, strict=True)))
-        if args.out.exists() and not args.out.is_dir():
-            raise ValueError(f"--out {args.out} exists and is not a folder")
-        return base, grid, policies
-    check_grid(grid)
-    base = load_scenario(args.scenario) if args.scenario else paper_scenario()
-    plan(base, grid, args.steps, policies)  # steps, policies, and every point's scenario
+    if plate:  # steps, policies, and every point's scenario
+        plan_plate(base, grid, args.steps, policies)
+    else:
+        check_grid(grid)
+        base = load_scenario(args.scenario) if args.scenario else paper_scenario()
+        plan(base, grid, args.steps, policies)  # steps, policies, and every point's scenario
     if args.workers is not None and not 1 <= args.workers <= max_jobs():
         raise ValueError(
             f"--workers must be from 1 to {max_jobs()} ({MAX_JOBS_PER_CORE} x the cores), "
@@ -231,11 +225,7 @@ def _metadata(base: Scenario, grid, policies, args, df=None) -> str:
         "grid": grid,
         "steps": args.steps,
         "policies": list(policies),
-        "scheduler": (
-            "this process (a plate sweep)"
-            if isinstance(base, PlateScenario)
-            else args.scheduler or f"LocalCluster({args.workers or 'cores'} workers)"
-        ),
+        "scheduler": args.scheduler or f"LocalCluster({args.workers or 'cores'} workers)",
         "command": ["python", "-m", "workbench", *sys.argv[1:]],
         "scenario": {f.name: getattr(base, f.name) for f in dataclasses.fields(base)},
     }
@@ -299,31 +289,6 @@ def _checked(args: argparse.Namespace) -> int:
         return 1
 
 
-def _run_plate(base, grid, policies, args) -> int:
-    """A plate sweep (:func:`~workbench.sweeps.plate.sweep_plate`) in this process."""
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    df = sweep(base, grid, args.steps, policies, progress=not args.no_progress)
-    written = [
-        atomic_write(out / "results.parquet", lambda tmp: df.to_parquet(tmp, index=False)),
-        atomic_write(out / "results.csv", lambda tmp: df.to_csv(tmp, index=False)),
-        _write_text(out / "sweep.json", _metadata(base, grid, policies, args, df)),
-        _write_text(out / "sweep.toml", base.to_toml()),
-    ]
-    from workbench.plots import sweep as plots
-
-    if (df["status"] == "ok").any():
-        written.append(_write_figure(out / "cost.png", plots.plot_cost_map(df)))
-        ok = df[df["status"] == "ok"]
-        if set(POLICIES) <= set(ok["policy"]):  # e.g. not from a start on a nodal line
-            written.append(_write_figure(out / "benefit.png", plots.plot_benefit_map(df)))
-    for path in written:
-        print(path)
-    counts = ", ".join(f"{k}: {v}" for k, v in df["status"].value_counts().items())
-    print(f"{len(df)} rows ({counts}); a plate sweep, computed in this process")
-    return 0
-
-
 def _run(args: argparse.Namespace) -> int:
     try:
         require_sweep_stack()
@@ -339,8 +304,6 @@ def _run(args: argparse.Namespace) -> int:
         except OSError as err:
             return _fail(f"--scheduler {args.scheduler}: cannot connect ({err})")
     out = args.out
-    if isinstance(base, PlateScenario):
-        return _run_plate(base, grid, policies, args)
     out.mkdir(parents=True, exist_ok=True)
     rows = out / "rows"
     _write_text(out / "sweep.toml", base.to_toml())
@@ -377,7 +340,8 @@ def _run(args: argparse.Namespace) -> int:
 
     if (df["status"] == "ok").any():
         written.append(_write_figure(out / "cost.png", plots.plot_cost_map(df)))
-        if set(POLICIES) <= set(policies):
+        ok = df[df["status"] == "ok"]
+        if set(POLICIES) <= set(ok["policy"]):  # not e.g. from a start on a nodal line
             written.append(_write_figure(out / "benefit.png", plots.plot_benefit_map(df)))
     for path in written:
         print(path)

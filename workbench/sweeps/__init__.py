@@ -3,8 +3,8 @@
 * :mod:`~workbench.sweeps.runner` — :func:`sweep`, the plan, the row store;
 * :mod:`~workbench.sweeps.worker` — one task on a worker, with its cache of built objects;
 * :mod:`~workbench.sweeps.plate` — a plate study built from its
-  :class:`~workbench.scenario.plate.PlateScenario`, and :func:`sweep_plate` (``sweep``
-  with a plate scenario runs it).
+  :class:`~workbench.scenario.plate.PlateScenario`, :func:`sweep_plate` (in this
+  process) and the task that ``sweep`` with a plate scenario runs on its workers.
 
 It imports :mod:`workbench.policy` and the subpackages below it.
 """

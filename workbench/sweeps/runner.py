@@ -49,7 +49,12 @@ from workbench.core.outputs import atomic_write
 from workbench.policy.switching import POLICIES
 from workbench.scenario.definition import Scenario
 from workbench.scenario.plate import PlateScenario
-from workbench.sweeps.plate import PLATE_COLUMNS, sweep_plate
+from workbench.sweeps.plate import (
+    PLATE_COLUMNS,
+    check_plate_grid,
+    plate_variant,
+    run_plate_task,
+)
 from workbench.sweeps.worker import RESULT_COLUMNS, empty_result, run_task
 
 #: Columns after the grid fields, in order.
@@ -183,6 +188,32 @@ def plan(base: Scenario, grid: Mapping, steps: int, policies: Iterable[str]) -> 
             sc, error, fields = None, str(err), {**base_fields, **point}
         for policy in policies:
             tasks.append(Task(point, policy, steps, row_key(fields, policy, steps), sc, error))
+    return tasks
+
+
+def plan_plate(
+    base: PlateScenario, grid: Mapping, steps: int | None, policies: Iterable[str]
+) -> list[Task]:
+    """Every (point, policy) of a plate sweep, with its scenario built and checked.
+
+    ``grid`` may hold ``aspect`` (:func:`~workbench.sweeps.plate.plate_variant`);
+    ``steps`` defaults to the scenario's. A point whose scenario is refused raises the
+    ValueError before any run (as :func:`~workbench.sweeps.plate.sweep_plate`).
+    """
+    grid = check_plate_grid(grid)
+    steps = base.steps if steps is None else check.integer_at_least("steps", steps, 1)
+    policies = tuple(policies)
+    if not policies or any(p not in POLICIES for p in policies):
+        raise ValueError(f"policies must be a non-empty subset of {POLICIES}, got {policies}")
+    if len(set(policies)) != len(policies):
+        raise ValueError(f"policies holds a policy twice: {policies}")
+    points = [dict(zip(grid, values, strict=True)) for values in itertools.product(*grid.values())]
+    variants = [plate_variant(base, **point) for point in points]  # every point checked first
+    tasks = []
+    for point, psc in zip(points, variants, strict=True):
+        fields = {f.name: getattr(psc, f.name) for f in dataclasses.fields(psc)}
+        for policy in policies:
+            tasks.append(Task(point, policy, steps, row_key(fields, policy, steps), psc))
     return tasks
 
 
@@ -369,10 +400,13 @@ def sweep(
     ----------
     base : Scenario or PlateScenario
         The scenario the grid varies. A
-        :class:`~workbench.scenario.plate.PlateScenario` runs
-        :func:`~workbench.sweeps.plate.sweep_plate` in this process (no ``client``,
-        ``cache`` or ``workers``); its grid may hold ``aspect`` (:math:`L_2/L_1`), and
-        its columns are :data:`~workbench.sweeps.plate.PLATE_COLUMNS`.
+        :class:`~workbench.scenario.plate.PlateScenario` runs its rows
+        (:func:`~workbench.sweeps.plate.run_plate_task`) in the same way, with the same
+        ``client``, ``cache`` and ``workers``; its grid may hold ``aspect``
+        (:math:`L_2/L_1`), ``steps`` may be None (the scenario's), a point whose scenario
+        is refused raises before any run, and its columns are the grid's fields, then
+        :data:`~workbench.sweeps.plate.PLATE_COLUMNS` (the same numbers as
+        :func:`~workbench.sweeps.plate.sweep_plate`'s rows).
     grid : mapping of str to sequence
         Scenario field name → values, e.g. ``{"eta": [1.4, 1.6631], "transfer_weight":
         [1e-5, 1e-4]}``. The sweep runs the Cartesian product.
@@ -410,10 +444,34 @@ def sweep(
     require_sweep_stack()
     import pandas as pd
 
-    if isinstance(base, PlateScenario):  # a plate: in this process (workbench.sweeps.plate)
-        return _plate_frame(base, grid, steps, policies, client, cache, workers)
+    if isinstance(base, PlateScenario):  # a plate: its own plan and task, the same machinery
+        return _plate_frame(base, grid, steps, policies, client, cache, workers, progress)
     checked = check_grid(grid)
     tasks = plan(base, checked, steps, policies)
+    done, reused = _compute(tasks, client, cache, workers, progress, run_task)
+    records = []
+    for t in tasks:
+        row = done[t.key]
+        records.append({**t.point, **{c: row.get(c) for c in COLUMNS}, "policy": t.policy})
+    df = pd.DataFrame.from_records(records, columns=[*checked, *COLUMNS])
+    for c in COUNT_COLUMNS:  # counts stay integers; a failed run's are missing (<NA>)
+        df[c] = df[c].astype("Int64")
+    df.attrs.update(
+        computed=len(tasks) - reused,
+        reused=reused,
+        steps=int(steps),
+        grid={k: list(v) for k, v in checked.items()},
+        base=base.to_toml(),
+    )
+    return df
+
+
+def _compute(tasks, client, cache, workers, progress, task_fn):
+    """Every task's row by key: from the cache, or computed on ``client`` and saved.
+
+    Returns ``(rows, reused)``. The client (a local cluster if None) is only started if
+    some row is not in the cache.
+    """
     store = RowStore(cache) if cache is not None else None
     done: dict[str, dict] = store.load() if store is not None else {}
     reused = sum(t.key in done for t in tasks)
@@ -435,43 +493,35 @@ def sweep(
                 c,
                 lambda t, row: done.__setitem__(t.key, _finish(t, row, store)),
                 progress=progress,
+                task_fn=task_fn,
             )
     if store is not None:
         store.consolidate()
+    return done, reused
 
+
+#: The columns of a plate row that count things.
+PLATE_COUNT_COLUMNS = ("moves", "non_optimal_steps")
+
+
+def _plate_frame(base, grid, steps, policies, client, cache, workers, progress):
+    """A plate sweep's rows (:func:`~workbench.sweeps.plate.run_plate_task`) as a DataFrame."""
+    import pandas as pd
+
+    tasks = plan_plate(base, grid, steps, policies)
+    done, reused = _compute(tasks, client, cache, workers, progress, run_plate_task)
+    fields = list(check_plate_grid(grid))
     records = []
     for t in tasks:
         row = done[t.key]
-        records.append({**t.point, **{c: row.get(c) for c in COLUMNS}, "policy": t.policy})
-    df = pd.DataFrame.from_records(records, columns=[*checked, *COLUMNS])
-    for c in COUNT_COLUMNS:  # counts stay integers; a failed run's are missing (<NA>)
+        records.append({**t.point, **{c: row.get(c) for c in PLATE_COLUMNS}, "policy": t.policy})
+    df = pd.DataFrame.from_records(records, columns=[*fields, *PLATE_COLUMNS])
+    for c in PLATE_COUNT_COLUMNS:  # counts stay integers; a failed run's are missing (<NA>)
         df[c] = df[c].astype("Int64")
     df.attrs.update(
         computed=len(tasks) - reused,
         reused=reused,
-        steps=int(steps),
-        grid={k: list(v) for k, v in checked.items()},
-        base=base.to_toml(),
-    )
-    return df
-
-
-def _plate_frame(base, grid, steps, policies, client, cache, workers):
-    """:func:`~workbench.sweeps.plate.sweep_plate` as :func:`sweep`'s DataFrame."""
-    import pandas as pd
-
-    for name, value in (("client", client), ("cache", cache), ("workers", workers)):
-        if value is not None:
-            raise ValueError(
-                f"{name} is not supported for a plate sweep (it runs in this process)"
-            )
-    rows = sweep_plate(base, grid, steps, policies)
-    fields = [k for k in grid]
-    df = pd.DataFrame.from_records(rows, columns=[*fields, *PLATE_COLUMNS])
-    df.attrs.update(
-        computed=len(rows),
-        reused=0,
-        steps=int(base.steps if steps is None else steps),
+        steps=int(tasks[0].steps),
         grid={k: list(v) for k, v in grid.items()},
         base=base.to_toml(),
     )
