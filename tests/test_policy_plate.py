@@ -20,6 +20,7 @@ r"""The policy (30) and the closed loop on the plate (issue 25) against independ
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -89,7 +90,8 @@ def test_the_policy_on_a_strip_is_the_bars(actuator, width):
         mass=[sc.arm_mass, 3.0], damping=[sc.arm_damping, 0.5], stiffness=[sc.arm_stiffness, 0.0]
     )
     points = [(p, L2 / 2) for p in sc.positions]
-    study = PlateStudy(mpc, arm, points, (0.5, L2 / 2), ND, transfer_weight=L2 * W)
+    with pytest.warns(NodalLineWarning, match=r"\(0\.5, 0\.025\).*zeta_1 = 0\.5"):
+        study = PlateStudy(mpc, arm, points, (0.5, L2 / 2), ND, transfer_weight=L2 * W)
     hist = simulate_plate(
         study, ModalPlant(pde, DT, 20), lambda z1, z2: np.cos(np.pi * z1) + 0.3 + 0 * z2, steps
     )
@@ -160,8 +162,13 @@ def x0_plate(z1, z2):
 
 
 def test_the_centre_of_a_grid_is_refused_by_remark_1():
-    with pytest.warns(NodalLineWarning, match=r"\(0\.5, 0\.3\).*\(1, 0\).*zeta_1 = 0\.5"):
+    with pytest.warns(NodalLineWarning) as record:
         study = plate_study()
+    # five of the nine lie on a nodal line: the middle column and the middle row
+    assert len(record) == 5
+    texts = [str(w.message) for w in record]
+    assert any(re.search(r"\(0\.5, 0\.3\).*\(1, 0\).*zeta_1 = 0\.5", t) for t in texts)
+    assert all(w.filename == __file__ for w in record)  # they point at the caller's line
     model = study.model
     jk = model.pde.wavenumbers(model.n_modes)[: model.n_unstable].tolist()
     assert jk == [[0, 0], [1, 0], [0, 1]]  # three unstable modes

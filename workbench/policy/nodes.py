@@ -152,7 +152,8 @@ def warn_blind_candidates(model: ModalModel, positions) -> list[str]:
                 "(29f) cannot hold while the actuator rests there with that mode's content: "
                 "the policy reports such a candidate infeasible, with this reason"
             )
-            warnings.warn(text, NodalLineWarning, stacklevel=3)
+            # 4: past this function, PlateStudy.__post_init__ and its dataclass __init__
+            warnings.warn(text, NodalLineWarning, stacklevel=4)
             texts.append(text)
     return texts
 
