@@ -33,6 +33,7 @@ from workbench.policy.nodes import NodalLineWarning, describe_blind
 from workbench.policy.plate import simulate_plate
 from workbench.report.figures import save_png
 from workbench.report.problems import STABILIZED_FRACTION
+from workbench.report.results import jsonable
 from workbench.scenario.plate import PlateScenario
 from workbench.sweeps.plate import plate_mpc, plate_plant, plate_study
 
@@ -269,18 +270,6 @@ def plate_markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return str(obj)
-    if isinstance(obj, np.floating | np.integer | np.bool_):
-        return obj.item()
-    return obj
-
-
 def write_plate_summary(summary: dict, out: Path) -> tuple[Path, Path]:
     """Write ``summary.md`` and ``summary.json`` into ``out``, each atomically."""
     md, js = out / "summary.md", out / "summary.json"
@@ -288,7 +277,7 @@ def write_plate_summary(summary: dict, out: Path) -> tuple[Path, Path]:
     if summary.get("run"):
         run = summary["run"]
         summary = {**summary, "run": {**run, "files": [*run["files"], *file_entries([md])]}}
-    atomic_write_text(js, json.dumps(_jsonable(summary), indent=2))
+    atomic_write_text(js, json.dumps(jsonable(summary), indent=2))
     return md, js
 
 

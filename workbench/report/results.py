@@ -368,14 +368,16 @@ def first_decision_by_weight(hist: History, weights=WEIGHT_SWEEP) -> list[dict]:
     return rows
 
 
-def _jsonable(obj):
+def jsonable(obj):
+    """``obj`` with its keys as strings, tuples as lists, NumPy scalars as Python ones and
+    non-finite floats as their text ("inf", "nan"), for ``summary.json``."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, float) and not np.isfinite(obj):
         return str(obj)
-    if isinstance(obj, np.floating | np.integer):
+    if isinstance(obj, np.floating | np.integer | np.bool_):
         return obj.item()
     return obj
 
@@ -391,5 +393,5 @@ def write_summary(summary: dict, out: Path) -> tuple[Path, Path]:
     if summary.get("run"):
         run = summary["run"]
         summary = {**summary, "run": {**run, "files": [*run["files"], *file_entries([md])]}}
-    atomic_write_text(js, json.dumps(_jsonable(summary), indent=2))
+    atomic_write_text(js, json.dumps(jsonable(summary), indent=2))
     return md, js
