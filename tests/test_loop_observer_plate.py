@@ -22,15 +22,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from scipy.optimize import linear_sum_assignment
 from test_loop_observer import riccati_by_iteration  # tests/ is on sys.path under pytest
+from test_loop_output_feedback import assert_separation
 
 import workbench as wb
 from workbench.loop.output_feedback import OutputFeedback, innovations
 from workbench.modal import Rectangle
 from workbench.plant import ModalPlant, PlateFiniteElementPlant
 from workbench.policy import PlateStudy, simulate_plate
-from workbench.reference.mpc import batch_lq_gain
 
 pytest.importorskip("daqp")
 
@@ -96,31 +95,7 @@ def test_separation_of_the_unconstrained_linear_loop_on_the_plate():
     workbench's solve and update, has the eigenvalues of A + B K and of (I - L C) A,
     K from the batch least squares, L from a plain Riccati iteration."""
     model = wb.modal_model(PDE, 6, DT)
-    N, Q, R, q = 20, 100.0, 0.01, np.array([0.15, 0.2])
-    mpc = wb.build_mmpc(
-        model, N, Q, R, u_bounds=None, x_bounds=None, constraint_point=None,
-        formulation="condensed", solver="DAQP",
-    )  # fmt: skip
-    obs = wb.build_observer(model, SENSORS, 1e-3, 1e-2)
-    n, A, B, C = 6, np.diag(model.A), model.B(q), obs.C
-
-    def loop_step(z):  # z = (x(i), x_hat(i|i)) -> (x(i+1), x_hat(i+1|i+1))
-        x, x_hat = z[:n], z[n:]
-        u = mpc.solve(x_hat, q, fast=True).first_input
-        x_next = A @ x + B * u
-        return np.concatenate([x_next, obs.update(x_hat, u, C @ x_next, q)])
-
-    M = np.column_stack([loop_step(e) for e in np.eye(2 * n)])
-    K = batch_lq_gain(model.A, np.tile(B[:, None], (1, N)), Q, R, model.n_unstable)[0]
-    W, V = 1e-4 * np.eye(n), 1e-6 * np.eye(3)
-    P = riccati_by_iteration(model.A, C, W, V)
-    L = P @ C.T @ np.linalg.inv(C @ P @ C.T + V)
-    expected = np.concatenate(
-        [np.linalg.eigvals(A + np.outer(B, K)), np.linalg.eigvals((np.eye(n) - L @ C) @ A)]
-    )
-    got = np.linalg.eigvals(M)
-    rows, cols = linear_sum_assignment(np.abs(got[:, None] - expected[None, :]))
-    assert np.max(np.abs(got[rows] - expected[cols])) < 1e-10
+    expected = assert_separation(model, SENSORS, np.array([0.15, 0.2]))
     assert np.abs(expected).max() < 1.0
 
 

@@ -52,33 +52,8 @@ def test_separation_of_the_unconstrained_linear_loop():
 
     The solves are the KKT-certified fast path's, exact to rounding: the readable
     default is exact only to Clarabel's tolerances (1e-8), which would blur the check."""
-    pde = wb.ReactionDiffusion(kappa=0.15, eta=1.6631)
-    model = wb.modal_model(pde, n_modes=6, dt=0.016)
-    N, Q, R, q = 20, 100.0, 0.01, 0.1
-    mpc = wb.build_mmpc(
-        model, N, Q, R, u_bounds=None, x_bounds=None, constraint_point=None,
-        formulation="condensed", solver="DAQP",
-    )  # fmt: skip
-    obs = wb.build_observer(model, SENSORS, 1e-3, 1e-2)
-    n, A, B, C = 6, np.diag(model.A), model.B(q), obs.C
-
-    def loop_step(z):  # z = (x(i), x_hat(i|i)) -> (x(i+1), x_hat(i+1|i+1))
-        x, x_hat = z[:n], z[n:]
-        u = mpc.solve(x_hat, q, fast=True).first_input
-        x_next = A @ x + B * u
-        return np.concatenate([x_next, obs.update(x_hat, u, C @ x_next, q)])
-
-    M = np.column_stack([loop_step(e) for e in np.eye(2 * n)])
-    K = batch_lq_gain(model.A, np.tile(B[:, None], (1, N)), Q, R, model.n_unstable)[0]
-    W, V = 1e-4 * np.eye(n), 1e-6 * np.eye(3)
-    P = riccati_by_iteration(model.A, C, W, V)
-    L = P @ C.T @ np.linalg.inv(C @ P @ C.T + V)
-    expected = np.concatenate(
-        [np.linalg.eigvals(A + np.outer(B, K)), np.linalg.eigvals((np.eye(n) - L @ C) @ A)]
-    )
-    got = np.linalg.eigvals(M)
-    rows, cols = linear_sum_assignment(np.abs(got[:, None] - expected[None, :]))
-    assert np.max(np.abs(got[rows] - expected[cols])) < 1e-10
+    model = wb.modal_model(wb.ReactionDiffusion(kappa=0.15, eta=1.6631), n_modes=6, dt=0.016)
+    assert_separation(model, SENSORS, 0.1)
 
 
 def test_innovations_pass_a_chi2_consistency_test():
@@ -211,3 +186,36 @@ def test_output_feedback_panel_reruns_and_refuses_a_blind_sensor_set():
     bundle = panel._repr_mimebundle_()
     data = bundle[0] if isinstance(bundle, tuple) else bundle  # (data, metadata) with alt text
     assert "image/png" in data
+
+
+def assert_separation(model, sensors, q) -> np.ndarray:
+    """The unconstrained loop of plant and filter at actuator position ``q``, built from the
+    workbench's fast solve and observer update, has the eigenvalues of A + B K (K from the
+    batch least-squares reference) and of (I - L C) A (L from a plain Riccati iteration),
+    to 1e-10. Returns the expected eigenvalues."""
+    N, Q, R = 20, 100.0, 0.01
+    mpc = wb.build_mmpc(
+        model, N, Q, R, u_bounds=None, x_bounds=None, constraint_point=None,
+        formulation="condensed", solver="DAQP",
+    )  # fmt: skip
+    obs = wb.build_observer(model, sensors, 1e-3, 1e-2)
+    n, A, B, C = model.n_modes, np.diag(model.A), model.B(q), obs.C
+
+    def loop_step(z):  # z = (x(i), x_hat(i|i)) -> (x(i+1), x_hat(i+1|i+1))
+        x, x_hat = z[:n], z[n:]
+        u = mpc.solve(x_hat, q, fast=True).first_input
+        x_next = A @ x + B * u
+        return np.concatenate([x_next, obs.update(x_hat, u, C @ x_next, q)])
+
+    M = np.column_stack([loop_step(e) for e in np.eye(2 * n)])
+    K = batch_lq_gain(model.A, np.tile(B[:, None], (1, N)), Q, R, model.n_unstable)[0]
+    W, V = 1e-4 * np.eye(n), 1e-6 * np.eye(C.shape[0])
+    P = riccati_by_iteration(model.A, C, W, V)
+    L = P @ C.T @ np.linalg.inv(C @ P @ C.T + V)
+    expected = np.concatenate(
+        [np.linalg.eigvals(A + np.outer(B, K)), np.linalg.eigvals((np.eye(n) - L @ C) @ A)]
+    )
+    got = np.linalg.eigvals(M)
+    rows, cols = linear_sum_assignment(np.abs(got[:, None] - expected[None, :]))
+    assert np.max(np.abs(got[rows] - expected[cols])) < 1e-10
+    return expected
