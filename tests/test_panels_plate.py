@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from workbench import panels
@@ -88,7 +89,16 @@ def test_a_box_actuator_centred_on_the_line_is_still_blind():
     }
 
 
-def test_an_update_takes_well_under_a_few_seconds(plate):
+def test_an_update_recomputes_the_spectrum_with_the_new_value(plate):
+    """A release of η re-runs the study with it (how long it takes is for a benchmark, not
+    a test): the eigenvalues are the closed form with the new η."""
     plate.set(eta=1.7)
     assert plate.error is None
-    assert plate.elapsed < 5.0
+    run = plate.result
+    sc = run.scenario
+    assert sc.eta == 1.7
+    jk = np.asarray(run.indices, dtype=float)
+    closed = 1.7 - sc.kappa * np.pi**2 * (
+        jk[:, 0] ** 2 / sc.length_1**2 + jk[:, 1] ** 2 / sc.length_2**2
+    )
+    np.testing.assert_allclose(run.eigenvalues, closed, rtol=1e-12, atol=1e-12)
